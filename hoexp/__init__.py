@@ -1,0 +1,8 @@
+"""hoexp: simulator-in-the-loop manual-control experiments and objective operator identification.
+
+The science follows Roggenkämper et al., "Objective ARX Model Order Selection for
+Multi-Channel Human Operator Identification" (yaw tracking, double-integrator controlled
+element, washout-filtered motion, compensatory/pursuit displays, ARX + modified BIC).
+"""
+
+__version__ = "0.1.0"
