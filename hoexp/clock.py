@@ -1,0 +1,66 @@
+"""Clocks that drive the per-tick unit: as fast as possible, or in real time.
+
+:func:`run_ticks` is the one driver loop: observe, let the stick source act, step the
+world, exchange the motion setpoint with the platform, hand the sample to a sink. The clock
+decides only *when* each tick starts, and measures how late it started.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from typing import Protocol
+
+import numpy as np
+
+from .sample import TickSample
+from .tick import TrackingLoop
+
+
+class Platform(Protocol):
+    """In-process model or a link to the platform process: setpoint of tick k in, state for k+1 out."""
+
+    def step(self, setpoint) -> np.ndarray: ...
+
+
+class FastClock:
+    """No waiting: ticks run back to back (CI, demos, Monte Carlo). Lateness is zero."""
+
+    name = "fast"
+
+    def start(self) -> None:
+        pass
+
+    def wait(self, k: int) -> float:
+        return 0.0
+
+
+class StopRun(Exception):
+    """Raised by a sink or source to end a run early; `reason` is recorded."""
+
+    def __init__(self, reason: str):
+        super().__init__(reason)
+        self.reason = reason
+
+
+def run_ticks(loop: TrackingLoop, source, platform: Platform, clock, sink: Callable[[TickSample], None],
+              n_ticks: int | None = None) -> int:
+    """Drive `loop` for `n_ticks` ticks (default: the whole run); return the ticks done.
+
+    `sink` receives each tick's :class:`TickSample` (arrays of shape (batch,)), with the
+    clock's lateness and the tick's compute time filled in.
+    """
+    obs = loop.reset()
+    n = loop.n_ticks if n_ticks is None else n_ticks
+    clock.start()
+    perf = time.perf_counter
+    for k in range(n):
+        lateness = clock.wait(k)
+        t0 = perf()
+        stick = source.act(obs)
+        sample = loop.step(stick)
+        loop.report_platform(platform.step(loop.setpoint))
+        obs = loop.observe()
+        compute = perf() - t0
+        sink(sample._replace(tick_lateness=lateness, tick_compute=compute))
+    return n

@@ -1,0 +1,70 @@
+"""Motion-platform model: pure delay (SIMONA: 30 ms), optional actuator dynamics, travel limits.
+
+The same model runs in-process under the fast clock and inside the platform stand-in
+process (``hoexp platform``) in wall-clock time. It receives the motion setpoint of tick k
+(yaw, rate, acceleration after the washout) and returns the state the platform reports at
+tick k+1, i.e. the setpoint delayed by `delay_s` measured from that next tick.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .lti import DiscreteLTI, FractionalDelay, zoh_exact
+from .plan import Platform
+
+
+class PlatformModel:
+    """Steppable platform stand-in for a batch of runs.
+
+    Parameters
+    ----------
+    config : hoexp.plan.Platform
+        Delay (>= one tick), optional second-order actuator and travel limits.
+    dt_s : float
+        Tick period, s.
+    batch : int
+        Independent platforms stepped together.
+    """
+
+    def __init__(self, config: Platform, dt_s: float, batch: int = 1):
+        if config.delay_s < dt_s - 1e-12:
+            raise ValueError(f"platform.delay_s = {config.delay_s} s is below one tick ({dt_s} s): "
+                             "the reported state of tick k+1 can only depend on setpoints up to tick k")
+        self.config = config
+        self.dt_s = dt_s
+        self.batch = batch
+        # The state reported at tick k+1 is the setpoint of time t_{k+1} - delay.
+        self._delay = FractionalDelay(config.delay_s - dt_s, dt_s, (batch, 3))
+        self._actuator = None
+        if config.actuator is not None:
+            w, z = config.actuator.omega_rad_s, config.actuator.zeta
+            a = np.array([[0.0, 1.0], [-w * w, -2 * z * w]])
+            b = np.array([[0.0], [w * w]])
+            ad, bd = zoh_exact(a, b, dt_s)
+            c = np.array([[1.0, 0.0], [0.0, 1.0], [-w * w, -2 * z * w]])
+            d = np.array([[0.0], [0.0], [w * w]])
+            self._actuator = DiscreteLTI(ad, bd, c, d, batch=batch)
+
+    def reset(self) -> None:
+        self._delay.reset()
+        if self._actuator is not None:
+            self._actuator.reset()
+
+    def step(self, setpoint) -> np.ndarray:
+        """Take setpoint (batch, 3) of tick k; return the reported state (batch, 3) for tick k+1."""
+        delayed = self._delay.step(setpoint)
+        if self._actuator is not None:
+            # The actuator follows the delayed yaw command; rate and acceleration are its own.
+            command = delayed[:, :1]
+            self._actuator.step(command)
+            act = self._actuator
+            delayed = act.state @ act.cd.T + command @ act.dd.T
+        return self._limit(delayed)
+
+    def _limit(self, state: np.ndarray) -> np.ndarray:
+        c = self.config
+        for i, lim in enumerate((c.yaw_limit_deg, c.rate_limit_deg_s, c.acc_limit_deg_s2)):
+            if lim is not None:
+                state[:, i] = np.clip(state[:, i], -lim, lim)
+        return state
