@@ -89,7 +89,7 @@ class SimulatedPilot:
         self.has_output_response = p.k_px > 0
         self.delay_x = FractionalDelay(p.tau_x_s, dt_s, batch)
         # K_px s H_nm acting on x_p equals K_px H_nm acting on the perceived rate.
-        self.output_response = _lti([p.k_px * wnm2], nm, dt_s, "foh", batch)
+        self.output_response = _lti([p.k_px * wnm2], nm, dt_s, "foh", batch) if self.has_output_response else None
         num, den = remnant_tf(remnant)
         self.k_n = np.broadcast_to(np.asarray(k_n, float), (batch,)).copy()
         self.remnant_filter = _lti(num, den, dt_s, "zoh", batch, input_gain=self.k_n)
@@ -108,7 +108,8 @@ class SimulatedPilot:
         self._noise_i = 0
         for block in (self.delay_e, self.error_response, self.delay_x, self.output_response,
                       self.remnant_filter):
-            block.reset()
+            if block is not None:
+                block.reset()
         self.last_remnant = np.zeros(self.batch)
 
     def _white(self) -> np.ndarray:

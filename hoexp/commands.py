@@ -1,0 +1,107 @@
+"""Implementations of the ``hoexp`` subcommands (argument parsing lives in :mod:`hoexp.cli`)."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+from .errors import HoexpError
+from .plan import load_plan, plan_sha256, resolve_plan_path
+
+
+def add_more_commands(sub) -> None:
+    """Subcommands contributed by later parts (analysis, station, replay) register here."""
+
+
+def _load(plan_arg: str):
+    path = resolve_plan_path(plan_arg)
+    plan = load_plan(path)
+    return path, plan, path.read_text(encoding="utf-8"), plan_sha256(path)
+
+
+def headless_session(plan_arg: str, subject: str, recordings: str, *, clock: str = "fast", f_n=None,
+                     on_run_closed=None, log=print):
+    """Build and run a session with the simulated pilot and the in-process platform model."""
+    from .closed_loop import remnant_gain
+    from .inputs import ModelPilotSource
+    from .platform import PlatformModel
+    from .clock import FastClock
+    from .session import Session
+
+    path, plan, text, sha = _load(plan_arg)
+    if plan.simulated_pilot is None:
+        raise HoexpError(f"{path}: the plan has no simulated_pilot section, so --pilot model cannot fly it")
+    f_n = plan.simulated_pilot.remnant.f_n if f_n is None else f_n
+    if not 0 <= f_n < 1:
+        raise HoexpError(f"--f-n {f_n}: F_n must lie in [0, 1)")
+    k_n = {c: remnant_gain(plan, c, f_n) for c in plan.conditions}
+    if clock == "realtime":
+        from .realtime import RealTimeClock as make_clock  # noqa: N813
+    else:
+        make_clock = FastClock
+    session = Session(plan, text, sha, subject, Path(recordings),
+                      make_source=lambda c: ModelPilotSource(plan, c, k_n=k_n[c]),
+                      make_platform=lambda c: PlatformModel(plan.platform, plan.timing.dt_s),
+                      make_clock=make_clock, clock_name=clock, on_run_closed=on_run_closed, log=log,
+                      extra={"pilot": "model", "f_n": f_n, "k_n": k_n})
+    t0 = time.perf_counter()
+    session.run()
+    return session, time.perf_counter() - t0
+
+
+def cmd_session(args) -> int:
+    session, wall = headless_session(args.plan, args.subject, args.recordings, clock=args.clock, f_n=args.f_n)
+    print()
+    print(session.summary())
+    print(f"\nrecordings: {session.session_dir}")
+    return 0
+
+
+def cmd_demo(args) -> int:
+    _, plan, _, _ = _load(args.plan)
+    subject = args.subject or plan.design.subjects[0]
+    session, wall = headless_session(args.plan, subject, args.recordings)
+    print()
+    print(session.summary())
+    print(f"\nrecordings: {session.session_dir}  ({wall:.1f} s wall)")
+    if not args.no_analysis:
+        try:
+            from .analysis.report import analyze_paths
+        except ImportError:
+            print("analysis: not available in this version")
+            return 0
+        report = Path(args.report or Path("reports") / plan.name)
+        analyze_paths([session.session_dir], report)
+        print(f"report: {report.resolve()}")
+    return 0
+
+
+def cmd_plan(args) -> int:
+    from .closed_loop import margins, remnant_gain
+
+    path, plan, _, sha = _load(args.plan)
+    print(f"{path}: valid plan {plan.name!r} (sha256 {sha[:12]})")
+    print(f"conditions: {', '.join(plan.conditions)}; run {plan.timing.n_ticks} ticks "
+          f"({plan.timing.run_in_s} s run-in + {plan.timing.measurement_window_s} s window); Kc = "
+          f"{plan.controlled_element.gain_kc}")
+    for s in plan.design.subjects:
+        print(f"  subject {s}: {' '.join(plan.condition_order(s))}")
+    if plan.simulated_pilot is not None:
+        f_ns = (0.05, 0.1, 0.15, 0.2, 0.25, 0.3)
+        print("simulated pilot: crossover, phase margin, remnant gain K_n for F_n = " + ", ".join(map(str, f_ns)))
+        for c in plan.conditions:
+            m = margins(plan, c)
+            kn = "  ".join(f"{remnant_gain(plan, c, f):.4f}" for f in f_ns)
+            print(f"  {c}: omega_c = {m.crossover_rad_s:.3f} rad/s, PM = {m.phase_margin_deg:.1f} deg, K_n: {kn}")
+    return 0
+
+
+def cmd_recover(args) -> int:
+    from .recording import recover
+
+    src = Path(args.file)
+    if not src.is_file():
+        raise HoexpError(f"{src}: no such file")
+    report = recover(src, args.output)
+    print(report)
+    return 0
