@@ -25,6 +25,8 @@ def _session_parser(sub) -> None:
                    help="fast: as fast as possible; realtime: 100 Hz wall clock")
     p.add_argument("--recordings", default="recordings", help="recordings root folder (default: recordings)")
     p.add_argument("--f-n", type=float, default=None, help="remnant intensity F_n (default: the plan's)")
+    p.add_argument("--speed", type=float, default=1.0,
+                   help="with --clock realtime: run the wall-clock schedule this many times faster (demos, tests)")
 
 
 def _demo_parser(sub) -> None:

@@ -20,7 +20,7 @@ def _load(plan_arg: str):
 
 
 def headless_session(plan_arg: str, subject: str, recordings: str, *, clock: str = "fast", f_n=None,
-                     on_run_closed=None, log=print):
+                     speed: float = 1.0, on_run_closed=None, log=print):
     """Build and run a session with the simulated pilot and the in-process platform model."""
     from .closed_loop import remnant_gain
     from .inputs import ModelPilotSource
@@ -36,7 +36,10 @@ def headless_session(plan_arg: str, subject: str, recordings: str, *, clock: str
         raise HoexpError(f"--f-n {f_n}: F_n must lie in [0, 1)")
     k_n = {c: remnant_gain(plan, c, f_n) for c in plan.conditions}
     if clock == "realtime":
-        from .realtime import RealTimeClock as make_clock  # noqa: N813
+        from .realtime import RealTimeClock
+
+        def make_clock():
+            return RealTimeClock(plan.timing.tick_rate_hz, speed=speed)
     else:
         make_clock = FastClock
     session = Session(plan, text, sha, subject, Path(recordings),
@@ -50,7 +53,8 @@ def headless_session(plan_arg: str, subject: str, recordings: str, *, clock: str
 
 
 def cmd_session(args) -> int:
-    session, wall = headless_session(args.plan, args.subject, args.recordings, clock=args.clock, f_n=args.f_n)
+    session, wall = headless_session(args.plan, args.subject, args.recordings, clock=args.clock, f_n=args.f_n,
+                                     speed=args.speed)
     print()
     print(session.summary())
     print(f"\nrecordings: {session.session_dir}")

@@ -1,0 +1,5 @@
+import sys
+
+from hoexp.cli import main
+
+sys.exit(main())
