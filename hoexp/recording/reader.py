@@ -1,0 +1,282 @@
+"""Read a run recording back into numpy arrays, including files of killed writers.
+
+:func:`read_run` always reads the file front to back as a record stream (the way a non-seeking
+MCAP reader does). For a file that ends with a valid footer this reads everything; for a file
+whose writer was killed (no footer, a chunk cut in half) it keeps every complete chunk before the
+cut and returns a :class:`Run` with ``recovered=True``. Every chunk is checked against its CRC
+before any of its messages is used, so a half-written chunk is never half-used.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Iterable, Iterator
+from dataclasses import dataclass, field
+from operator import attrgetter
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from mcap.records import Channel
+
+from hoexp.errors import RecordingError
+from hoexp.recording.recover import Scan, scan_file
+from hoexp.recording.schema import LEVELS, LOG_SCHEMA, RUN_INFO_SCHEMA, TICK_SCHEMA, message_class
+from hoexp.sample import TICK_FIELDS
+
+__all__ = ["Run", "expand_paths", "iter_runs", "read_run"]
+
+_LEVEL_NAMES = {number: name for name, number in LEVELS.items()}
+
+
+@dataclass
+class Run:
+    """One recorded run.
+
+    Attributes
+    ----------
+    path : Path
+        The file read.
+    signals : dict of str to numpy.ndarray
+        One array per tick field (:data:`hoexp.sample.TICK_FIELDS` and any other field in the
+        file's schema): ``k`` int64, ``in_window`` bool, the rest float64, in tick order.
+    metadata : dict
+        The ``hoexp.RunInfo`` fields (``run_index`` and ``seed`` as int, the rest str).
+    events : list of dict
+        Events in time order: ``t`` (s), ``kind``, ``level`` and the decoded JSON details.
+    complete : bool
+        True if the file has a footer and a ``run_end`` event.
+    recovered : bool
+        True if the file had no valid footer and was read up to the break (recovery mode).
+    tick_rate_hz : float or None
+        From the ``/tick`` channel metadata.
+    start_time_ns : int or None
+        Wall time of run time 0, ns since the Unix epoch.
+    notes : list of str
+        What was wrong with the file, if anything (why recovery was needed, missing fields).
+    """
+
+    path: Path
+    signals: dict[str, np.ndarray]
+    metadata: dict[str, Any]
+    events: list[dict[str, Any]]
+    complete: bool
+    recovered: bool
+    tick_rate_hz: float | None = None
+    start_time_ns: int | None = None
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def n_ticks(self) -> int:
+        """Number of ticks read."""
+        return len(self.signals["k"])
+
+    def window(self) -> dict[str, np.ndarray]:
+        """Return the signals restricted to the measurement window (``in_window`` True)."""
+        mask = self.signals["in_window"]
+        return {name: values[mask] for name, values in self.signals.items()}
+
+
+def _decode_ticks(scan: Scan, tick_channel: Channel, notes: list[str]) -> dict[str, np.ndarray]:
+    schema = scan.schemas.get(tick_channel.schema_id)
+    if schema is None or schema.encoding != "protobuf" or tick_channel.message_encoding != "protobuf":
+        raise RecordingError(f"recording {scan.path}: the /tick channel is not protobuf-encoded")
+    if schema.name != TICK_SCHEMA:
+        raise RecordingError(
+            f"recording {scan.path}: /tick carries {schema.name!r}, expected {TICK_SCHEMA!r}"
+        )
+    cls = message_class(schema)
+    names = [f.name for f in cls.DESCRIPTOR.fields]
+    missing = [name for name in TICK_FIELDS if name not in names]
+    for name in ("k", "t", "in_window"):
+        if name in missing:
+            raise RecordingError(f"recording {scan.path}: the /tick schema has no field {name!r}")
+    if missing:
+        notes.append(f"fields missing from the file's schema (filled with NaN): {missing}")
+    parse, get = cls.FromString, attrgetter(*names)
+    cid = tick_channel.id
+    try:
+        rows = [get(parse(m.data)) for m in scan.messages if m.channel_id == cid]
+    except Exception as err:  # noqa: BLE001 - protobuf DecodeError or similar
+        raise RecordingError(f"recording {scan.path}: a /tick message does not decode ({err})") from None
+    columns = list(zip(*rows)) if rows else [()] * len(names)
+    signals: dict[str, np.ndarray] = {}
+    floats = {f.name for f in cls.DESCRIPTOR.fields if f.type in (f.TYPE_DOUBLE, f.TYPE_FLOAT)}
+    for name, column in zip(names, columns):
+        dtype = np.int64 if name == "k" else bool if name == "in_window" else None
+        signals[name] = np.array(column, dtype=np.float64 if name in floats else dtype)
+    for name in missing:
+        signals[name] = np.full(len(rows), np.nan)
+    k = signals["k"]
+    if len(k) > 1 and not np.all(k[1:] > k[:-1]):
+        order = np.argsort(k, kind="stable")
+        signals = {name: values[order] for name, values in signals.items()}
+    ordered = {name: signals[name] for name in TICK_FIELDS}
+    ordered.update((name, values) for name, values in signals.items() if name not in ordered)
+    return ordered
+
+
+def _decode_run_info(scan: Scan) -> tuple[dict[str, Any], int | None]:
+    channel = scan.channel("/run/info")
+    schema = scan.schemas.get(channel.schema_id) if channel else None
+    if channel is not None and schema is not None and schema.name == RUN_INFO_SCHEMA:
+        for message in scan.messages:
+            if message.channel_id == channel.id:
+                msg = message_class(schema).FromString(message.data)
+                values = {f.name: getattr(msg, f.name) for f in msg.DESCRIPTOR.fields}
+                return values, message.log_time
+    for record in scan.metadata:  # fall back to the metadata record
+        if record.name == "hoexp.run":
+            values = dict(record.metadata)
+            for key in ("run_index", "seed"):
+                try:
+                    values[key] = int(values[key])
+                except (KeyError, ValueError):
+                    pass
+            start = values.get("start_time_ns")
+            return values, int(start) if start and start.isdigit() else None
+    return {}, None
+
+
+def _decode_events(scan: Scan, start_ns: int) -> list[dict[str, Any]]:
+    channel = scan.channel("/run/events")
+    schema = scan.schemas.get(channel.schema_id) if channel else None
+    if channel is None or schema is None or schema.name != LOG_SCHEMA:
+        return []
+    parse = message_class(schema).FromString
+    events = []
+    for message in scan.messages:
+        if message.channel_id != channel.id:
+            continue
+        log = parse(message.data)
+        try:
+            details = json.loads(log.message) if log.message else {}
+        except ValueError:
+            details = {"message": log.message}
+        if not isinstance(details, dict):
+            details = {"message": details}
+        event = dict(details)
+        event.pop("kind", None)  # the writer repeats the kind in the text for rerun's sake
+        event.update(
+            t=(message.log_time - start_ns) / 1e9,
+            kind=log.name,
+            level=_LEVEL_NAMES.get(log.level, str(log.level)),
+        )
+        events.append(event)
+    events.sort(key=lambda e: e["t"])
+    return events
+
+
+def read_run(path: str | os.PathLike[str]) -> Run:
+    """Read one recording.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        An MCAP file written by :class:`~hoexp.recording.RunWriter` (or recovered from one).
+
+    Returns
+    -------
+    Run
+        Signals, metadata and events. A file without a valid footer (killed writer) is read up to
+        the last complete chunk and returned with ``recovered=True``.
+
+    Raises
+    ------
+    RecordingError
+        If the file is missing, empty, not MCAP, cut inside its header, has no ``/tick`` channel
+        or holds undecodable ticks. The message names the file and the problem.
+    """
+    scan = scan_file(path)
+    try:
+        return _decode(scan)
+    except RecordingError:
+        raise
+    except Exception as err:  # noqa: BLE001 - a foreign or damaged schema/message; never a traceback
+        raise RecordingError(
+            f"recording {scan.path} holds data that does not decode ({type(err).__name__}: {err})"
+        ) from None
+
+
+def _decode(scan: Scan) -> Run:
+    notes = [] if scan.footer else [f"recovery mode: {scan.problem}"]
+    tick_channel = scan.channel("/tick")
+    if tick_channel is None:
+        hint = "" if scan.footer else f"; {scan.problem} before any chunk was complete"
+        raise RecordingError(f"recording {scan.path} has no /tick channel{hint}")
+    signals = _decode_ticks(scan, tick_channel, notes)
+    metadata, info_time = _decode_run_info(scan)
+    tick_rate = tick_channel.metadata.get("tick_rate_hz")
+    start_ns = info_time
+    if start_ns is None and scan.messages:
+        first_tick = next((m for m in scan.messages if m.channel_id == tick_channel.id), None)
+        if first_tick is not None:
+            start_ns = first_tick.log_time - round(float(signals["t"][0]) * 1e9)
+    events = _decode_events(scan, start_ns or 0)
+    has_end = any(event["kind"] == "run_end" for event in events)
+    return Run(
+        path=scan.path,
+        signals=signals,
+        metadata=metadata,
+        events=events,
+        complete=scan.footer and has_end,
+        recovered=not scan.footer,
+        tick_rate_hz=float(tick_rate) if tick_rate else None,
+        start_time_ns=start_ns,
+        notes=notes,
+    )
+
+
+def expand_paths(paths: str | os.PathLike[str] | Iterable[str | os.PathLike[str]]) -> list[Path]:
+    """Expand files and folders into a list of recordings.
+
+    Parameters
+    ----------
+    paths : path or iterable of paths
+        Files are taken as given; folders are searched recursively for ``*.mcap`` in sorted
+        order. In a folder, ``X.mcap`` is skipped when ``X.recovered.mcap`` sits next to it (the
+        recovered copy holds the same data, indexed). Duplicates are dropped.
+
+    Returns
+    -------
+    list of Path
+
+    Raises
+    ------
+    RecordingError
+        If a path does not exist.
+    """
+    if isinstance(paths, (str, os.PathLike)):
+        paths = [paths]
+    out: list[Path] = []
+    for item in paths:
+        item = Path(item)
+        if item.is_dir():
+            found = sorted(p for p in item.rglob("*.mcap") if p.is_file())
+            present = set(found)
+            out.extend(
+                p for p in found if p.with_name(p.stem + ".recovered.mcap") not in present
+            )
+        elif item.exists():
+            out.append(item)
+        else:
+            raise RecordingError(f"recording path {item} does not exist")
+    return list(dict.fromkeys(out))
+
+
+def iter_runs(paths: str | os.PathLike[str] | Iterable[str | os.PathLike[str]]) -> Iterator[Run]:
+    """Read recordings one by one.
+
+    Parameters
+    ----------
+    paths : path or iterable of paths
+        Files and folders, expanded by :func:`expand_paths`.
+
+    Yields
+    ------
+    Run
+        One per recording, in the order of :func:`expand_paths`.
+    """
+    for path in expand_paths(paths):
+        yield read_run(path)

@@ -1,0 +1,332 @@
+"""Write one run to one MCAP file, crash-safely.
+
+A :class:`RunWriter` owns the file from the first tick to the footer. Everything it writes is
+plain MCAP with protobuf schemas embedded, so any MCAP tool can read it:
+
+========================  ====================  ==============================================
+topic                     schema                content
+========================  ====================  ==============================================
+``/tick``                 ``hoexp.TickSample``  one message per tick
+``/run/info``             ``hoexp.RunInfo``     one message, at run time 0
+``/run/events``           ``foxglove.Log``      events (``run_start``, ``fault``, ``run_end``...)
+========================  ====================  ==============================================
+
+plus a metadata record ``hoexp.run`` holding the info dict with all values as strings.
+
+Every message's log time is ``start_time_ns + round(t * 1e9)``, ``start_time_ns`` being the wall
+clock (Unix epoch, ns) when the writer opened the file.
+
+Crash safety: messages collect in an in-memory chunk; whenever the run time has advanced by
+``flush_interval_s`` since the last flush (and after every event of level WARNING or above), the
+chunk is closed, compressed and handed to the operating system. A process killed with SIGKILL
+therefore loses at most the last ``flush_interval_s`` of run time; the rest can be read with
+:func:`hoexp.recording.read_run` (recovery mode) or rebuilt by :func:`hoexp.recording.recover`.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+from mcap.writer import CompressionType, Writer
+
+from hoexp import __version__
+from hoexp.errors import RecordingError
+from hoexp.recording.schema import (
+    LEVELS,
+    LOG_SCHEMA,
+    RUN_INFO_SCHEMA,
+    TICK_SCHEMA,
+    TICK_UNITS,
+    Log,
+    RunInfo,
+    TickSampleMsg,
+    build_run_info,
+    event_json,
+    file_descriptor_set,
+    metadata_str,
+)
+from hoexp.sample import TICK_FIELDS, TickSample
+
+__all__ = ["RunWriter"]
+
+_COMPRESSION = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
+
+
+class RunWriter:
+    """Record one run to a new MCAP file.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        File to create. Parent folders are created; an existing file is never overwritten.
+    info : mapping
+        Run information (see :func:`hoexp.recording.schema.build_run_info`), e.g. ``plan_name``, ``subject``,
+        ``condition``, ``run_id``, ``run_kind``, ``run_index``, ``seed``, ``clock``.
+    tick_rate_hz : float
+        Tick rate of the loop (100 Hz for experiments); stored in the ``/tick`` channel metadata
+        and in the ``hoexp.run`` metadata record.
+    flush_interval_s : float, optional
+        Run time between two flushes of the current chunk to the operating system (default 1 s):
+        the most a killed process can lose.
+    compression : {"zstd", "lz4", "none"}, optional
+        Chunk compression (default ``"lz4"``: about 10 % smaller files than none, at half the
+        flush cost of zstd; both codecs ship with the ``mcap`` package).
+
+    Raises
+    ------
+    RecordingError
+        If the file exists, the folder cannot be created or written, or ``info`` is invalid.
+
+    Notes
+    -----
+    Use it as a context manager. On a normal end the caller writes a ``run_end`` event and the
+    ``with`` block closes the file; if the block raises, a ``fault`` event (level ERROR) is
+    written at the last tick time before the file is closed, so the recording stays readable
+    and is marked incomplete. The writer is not thread-safe: call it from one thread.
+
+    Examples
+    --------
+    >>> with RunWriter(path, {"run_id": "r1"}, tick_rate_hz=100.0) as rec:  # doctest: +SKIP
+    ...     rec.write_event(0.0, "run_start")
+    ...     for sample in samples:
+    ...         rec.write_tick(sample)
+    ...     rec.write_event(samples[-1].t, "run_end", ticks=len(samples))
+    """
+
+    def __init__(
+        self,
+        path: str | os.PathLike[str],
+        info: Mapping[str, Any],
+        *,
+        tick_rate_hz: float,
+        flush_interval_s: float = 1.0,
+        compression: str = "lz4",
+    ) -> None:
+        if not tick_rate_hz > 0:
+            raise ValueError(f"tick_rate_hz must be > 0, got {tick_rate_hz!r}")
+        if not flush_interval_s > 0:
+            raise ValueError(f"flush_interval_s must be > 0, got {flush_interval_s!r}")
+        if compression not in _COMPRESSION:
+            raise ValueError(f"compression must be one of {sorted(_COMPRESSION)}, got {compression!r}")
+        self.path = Path(path)
+        self.tick_rate_hz = float(tick_rate_hz)
+        self.flush_interval_s = float(flush_interval_s)
+        self.start_time_ns = time.time_ns()
+        """Wall time at open, ns since the Unix epoch: the log time of run time 0."""
+        run_info = build_run_info(info, self.start_time_ns)
+        self.ticks_written = 0
+        self.events_written = 0
+        self.flushes = 0
+        self.last_t: float | None = None
+        self._closed = True
+        self._file = self._open_exclusive()
+        try:
+            self._writer = Writer(self._file, compression=_COMPRESSION[compression])
+            self._start(info, run_info)
+        except BaseException as err:
+            self._file.close()
+            self.path.unlink(missing_ok=True)  # our own, unusable file: do not block a retry
+            if isinstance(err, OSError):
+                raise RecordingError(f"cannot write recording {self.path}: {err.strerror or err}") from None
+            raise
+        self._closed = False
+        self._add = self._writer.add_message  # pre-bound for the hot path
+        self._next_flush_t = self.flush_interval_s
+
+    # -- opening ---------------------------------------------------------------------------
+    def _open_exclusive(self):
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as err:
+            raise RecordingError(
+                f"cannot create the folder {self.path.parent} for recording {self.path}: "
+                f"{err.strerror or err}"
+            ) from None
+        try:
+            return open(self.path, "xb")
+        except FileExistsError:
+            raise RecordingError(
+                f"recording {self.path} already exists; hoexp never overwrites a recording "
+                f"(choose another run id or move the old file)"
+            ) from None
+        except OSError as err:
+            raise RecordingError(
+                f"cannot create recording {self.path}: {err.strerror or err}"
+            ) from None
+
+    def _start(self, info: Mapping[str, Any], run_info: dict[str, Any]) -> None:
+        w = self._writer
+        w.start(profile="", library=f"hoexp/{__version__}")
+        tick_schema = w.register_schema(TICK_SCHEMA, "protobuf", file_descriptor_set(TickSampleMsg))
+        info_schema = w.register_schema(RUN_INFO_SCHEMA, "protobuf", file_descriptor_set(RunInfo))
+        log_schema = w.register_schema(LOG_SCHEMA, "protobuf", file_descriptor_set(Log))
+        units = {name: TICK_UNITS.get(name, "") for name in TICK_FIELDS}
+        self._tick_cid = w.register_channel(
+            "/tick",
+            "protobuf",
+            tick_schema,
+            {"tick_rate_hz": repr(self.tick_rate_hz), "units": json.dumps(units)},
+        )
+        self._info_cid = w.register_channel("/run/info", "protobuf", info_schema)
+        self._event_cid = w.register_channel("/run/events", "protobuf", log_schema)
+        meta = {str(key): metadata_str(value) for key, value in info.items()}
+        meta.update(
+            start_time_ns=str(self.start_time_ns),
+            start_time_iso=run_info["start_time_iso"],
+            tick_rate_hz=repr(self.tick_rate_hz),
+            software_version=run_info["software_version"],
+        )
+        w.add_metadata("hoexp.run", meta)
+        data = RunInfo(**run_info).SerializeToString()
+        w.add_message(self._info_cid, self.start_time_ns, data, self.start_time_ns, 0)
+        self._flush_now()
+
+    # -- writing ---------------------------------------------------------------------------
+    def write_tick(self, sample: TickSample) -> None:
+        """Append one tick to the ``/tick`` channel.
+
+        Parameters
+        ----------
+        sample : TickSample
+            The tick's values, in :data:`hoexp.sample.TICK_FIELDS` order; ``sample.t`` (s) sets
+            the log time and drives the periodic flush.
+
+        Raises
+        ------
+        RecordingError
+            If the writer is closed or the disk write fails.
+        """
+        if self._closed:
+            raise RecordingError(f"recording {self.path} is closed; cannot write a tick")
+        t = sample[1]
+        ns = self.start_time_ns + round(t * 1e9)
+        data = TickSampleMsg(**dict(zip(TICK_FIELDS, sample))).SerializeToString()
+        try:  # a full chunk (1 MiB) is written inside add_message
+            self._add(self._tick_cid, ns, data, ns, self.ticks_written & 0xFFFFFFFF)
+        except OSError as err:
+            raise RecordingError(f"cannot write recording {self.path}: {err.strerror or err}") from None
+        self.ticks_written += 1
+        self.last_t = t
+        if t >= self._next_flush_t:
+            self._flush_now()
+            self._next_flush_t = t + self.flush_interval_s
+
+    def write_event(self, t_s: float, kind: str, *, level: str = "INFO", **details: Any) -> None:
+        """Append one event to the ``/run/events`` channel as a ``foxglove.Log``.
+
+        Parameters
+        ----------
+        t_s : float
+            Run time of the event, s.
+        kind : str
+            Event kind, e.g. ``run_start``, ``run_end``, ``fault``, ``recovered``; stored as the
+            log's ``name``.
+        level : str, optional
+            ``DEBUG``, ``INFO`` (default), ``WARNING``, ``ERROR`` or ``FATAL``. Events of level
+            WARNING and above, and ``run_end``, are flushed to disk at once.
+        **details
+            JSON-serialisable details, stored as the JSON text of the log's ``message``
+            together with ``"kind"`` (listed first, because rerun shows the message text but not
+            the log's ``name``). The keys ``t`` and ``kind`` are reserved.
+
+        Raises
+        ------
+        RecordingError
+            If the writer is closed or the disk write fails.
+        ValueError
+            If ``level`` is unknown or ``details`` holds the key ``t``.
+        TypeError
+            If ``details`` is not JSON-serialisable.
+        """
+        if self._closed:
+            raise RecordingError(f"recording {self.path} is closed; cannot write event {kind!r}")
+        level_number = LEVELS.get(level)
+        if level_number is None:
+            raise ValueError(f"event level must be one of {list(LEVELS)}, got {level!r}")
+        if "t" in details:
+            raise ValueError("event detail key 't' is reserved for the event time")
+        try:
+            text = event_json(kind, details)
+        except TypeError as err:
+            raise TypeError(f"details of event {kind!r} are not JSON-serialisable: {err}") from None
+        ns = self.start_time_ns + round(t_s * 1e9)
+        log = Log(level=level_number, message=text, name=str(kind))
+        log.timestamp.seconds, log.timestamp.nanos = divmod(ns, 1_000_000_000)
+        try:
+            self._add(self._event_cid, ns, log.SerializeToString(), ns, self.events_written)
+        except OSError as err:
+            raise RecordingError(f"cannot write recording {self.path}: {err.strerror or err}") from None
+        self.events_written += 1
+        if level_number >= LEVELS["WARNING"] or kind == "run_end":
+            self._flush_now()
+
+    def flush(self) -> None:
+        """Close the current chunk and hand everything written so far to the operating system.
+
+        Raises
+        ------
+        RecordingError
+            If the writer is closed or the disk write fails.
+        """
+        if self._closed:
+            raise RecordingError(f"recording {self.path} is closed; cannot flush")
+        self._flush_now()
+
+    def _flush_now(self) -> None:
+        try:
+            self._writer.flush()
+        except OSError as err:
+            raise RecordingError(f"cannot write recording {self.path}: {err.strerror or err}") from None
+        self.flushes += 1
+
+    # -- closing ---------------------------------------------------------------------------
+    @property
+    def closed(self) -> bool:
+        """True once :meth:`close` has run."""
+        return self._closed
+
+    def close(self) -> None:
+        """Write the summary and footer, sync the file to disk and close it (idempotent).
+
+        Raises
+        ------
+        RecordingError
+            If the disk write fails.
+        """
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            self._writer.finish()
+            self._file.flush()
+            os.fsync(self._file.fileno())
+        except OSError as err:
+            raise RecordingError(f"cannot finish recording {self.path}: {err.strerror or err}") from None
+        finally:
+            self._file.close()
+
+    def __enter__(self) -> RunWriter:
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if exc_type is not None and not self._closed:
+            try:
+                self.write_event(
+                    self.last_t or 0.0,
+                    "fault",
+                    level="ERROR",
+                    error=exc_type.__name__,
+                    message=str(exc),
+                )
+            except (RecordingError, OSError):
+                pass
+        self.close()
+
+    def __repr__(self) -> str:
+        state = "closed" if self._closed else "open"
+        return f"RunWriter({str(self.path)!r}, {state}, ticks={self.ticks_written})"
