@@ -1,0 +1,236 @@
+"""Compiled (numba) inner loops of the batched ARX grid fit and simulation.
+
+Private: the public entry points are :func:`hoexp.analysis.batch.fit_grid` and
+:func:`hoexp.analysis.batch.simulate_grid`. Every kernel is ``cache=True`` (compiled once per
+machine, then loaded from ``__pycache__``) and single-threaded.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+__all__ = ["fit_families", "schur_cohn_stable", "simulate_group"]
+
+
+@njit(cache=True)
+def _cholesky_upto(G, cols, P, L):
+    """Cholesky ``L L^T = G[cols[:P], cols[:P]]`` in place; returns the number of good pivots."""
+    for j in range(P):
+        cj = cols[j]
+        s = G[cj, cj]
+        for k in range(j):
+            s -= L[j, k] * L[j, k]
+        if not s > 0.0:
+            return j
+        ljj = np.sqrt(s)
+        L[j, j] = ljj
+        for i in range(j + 1, P):
+            t = G[cols[i], cj]
+            for k in range(j):
+                t -= L[i, k] * L[j, k]
+            L[i, j] = t / ljj
+    return P
+
+
+@njit(cache=True)
+def _forward(L, b, p, out):
+    for i in range(p):
+        s = b[i]
+        for k in range(i):
+            s -= L[i, k] * out[k]
+        out[i] = s / L[i, i]
+
+
+@njit(cache=True)
+def _backward(L, z, p, out):
+    for i in range(p - 1, -1, -1):
+        s = z[i]
+        for k in range(i + 1, p):
+            s -= L[k, i] * out[k]
+        out[i] = s / L[i, i]
+
+
+@njit(cache=True)
+def fit_families(G, R, cols, p0, na_values, fit_index, n_refine, a_out, be_out, bx_out, nbe, nbx):
+    """Least-squares fits of all models, one Cholesky factor per family.
+
+    A family is a set of models that differ only in ``n_a``; its regression columns are ordered
+    ``[e lags, x lags, u lags 1..n_a]`` so that each member's normal matrix is a leading block of
+    the largest member's, and its Cholesky factor the leading block of that factor.
+
+    Parameters
+    ----------
+    G : (n+1, n+1) float64
+        ``R^T R``: Gram matrix of the full regressor with the regressand as last column.
+    R : (n+1, n+1) float64
+        Upper-triangular factor of the QR of ``[Phi | y]`` (fit rows).
+    cols : (n_fam, p_max) int64
+        Regressor column of each family parameter (u lags last).
+    p0 : (n_fam,) int64
+        ``n_be + n_bx`` of each family.
+    na_values : (n_na,) int64
+        The grid's ``n_a`` values, ascending (same for every family).
+    fit_index : (n_fam, n_na) int64
+        Output row of each member.
+    n_refine : int
+        Refinement steps with the residual in the space of ``R`` (corrected semi-normal
+        equations); one step brings the normal-equation error ``~ eps cond^2`` down to the QR
+        level ``~ eps cond``.
+    a_out, be_out, bx_out : (n_fit, .) float64
+        Outputs: ``a_1..a_na``, ``b_e``, ``b_x`` (zero-padded); NaN rows where the normal matrix
+        is not positive definite.
+    nbe, nbx : (n_fam,) int64
+    """
+    n_fam, p_max = cols.shape
+    n_na = na_values.shape[0]
+    ycol = R.shape[0] - 1
+    L = np.zeros((p_max, p_max))
+    z = np.empty(p_max)
+    g = np.empty(p_max)
+    th = np.empty(p_max)
+    dl = np.empty(p_max)
+    h = np.empty(p_max)
+    r = np.empty(ycol + 1)
+    for f in range(n_fam):
+        c = cols[f]
+        P = p0[f] + na_values[n_na - 1]
+        good = _cholesky_upto(G, c, P, L)
+        for i in range(P):
+            g[i] = G[c[i], ycol]
+        _forward(L, g, good, z)
+        for t in range(n_na):
+            p = p0[f] + na_values[t]
+            row = fit_index[f, t]
+            if p > good:
+                a_out[row, :] = np.nan
+                be_out[row, :] = np.nan
+                bx_out[row, :] = np.nan
+                continue
+            _backward(L, z, p, th)
+            for _ in range(n_refine):
+                # r = r_y - R_S theta ; h = R_S^T r ; (L L^T) dl = h
+                for i in range(ycol + 1):
+                    r[i] = R[i, ycol]
+                for j in range(p):
+                    cj = c[j]
+                    tj = th[j]
+                    for i in range(cj + 1):
+                        r[i] -= R[i, cj] * tj
+                for j in range(p):
+                    cj = c[j]
+                    s = 0.0
+                    for i in range(cj + 1):
+                        s += R[i, cj] * r[i]
+                    h[j] = s
+                _forward(L, h, p, dl)
+                _backward(L, dl, p, h)
+                for j in range(p):
+                    th[j] += h[j]
+            ne = nbe[f]
+            nx = nbx[f]
+            for j in range(ne):
+                be_out[row, j] = th[j]
+            for j in range(nx):
+                bx_out[row, j] = th[ne + j]
+            for j in range(p - ne - nx):
+                a_out[row, j] = -th[ne + nx + j]  # u(k) = -a_1 u(k-1) - ... + B e + B x
+
+
+@njit(cache=True)
+def schur_cohn_stable(a, n_a):
+    """Strict stability of ``A(z) = 1 + a_1 z^-1 + ... + a_n z^-n`` for every row.
+
+    Schur-Cohn / step-down (Levinson) recursion: all roots lie strictly inside the unit circle
+    iff every reflection coefficient ``k_m`` satisfies ``|k_m| < 1``.
+
+    Parameters
+    ----------
+    a : (n_models, n_max) float64
+        ``a_1 .. a_n`` zero-padded.
+    n_a : (n_models,) int64
+
+    Returns
+    -------
+    stable : (n_models,) bool
+        False also for non-finite coefficients.
+    """
+    n_models, n_max = a.shape
+    out = np.zeros(n_models, dtype=np.bool_)
+    c = np.empty(n_max + 1)
+    tmp = np.empty(n_max + 1)
+    for m in range(n_models):
+        n = n_a[m]
+        ok = True
+        for j in range(n):
+            c[j + 1] = a[m, j]
+            if not np.isfinite(a[m, j]):
+                ok = False
+        deg = n
+        while ok and deg > 0:
+            k = c[deg]
+            if not abs(k) < 1.0:
+                ok = False
+                break
+            s = 1.0 - k * k
+            for j in range(1, deg):
+                tmp[j] = (c[j] - k * c[deg - j]) / s
+            for j in range(1, deg):
+                c[j] = tmp[j]
+            deg -= 1
+        out[m] = ok
+    return out
+
+
+@njit(cache=True, fastmath={"contract"})
+def simulate_group(phi, coef, a, cnt, u, k0, block, err):
+    """Output-error simulation of a group of models that share their FIR regressors.
+
+    ``y(k) = phi(k) @ coef - sum_i a_i y(k-i)``, zero initial conditions, evaluated in time
+    blocks: one matrix product gives the FIR part of all models for ``block`` samples, then the
+    all-pole recursion runs over them, vectorised over models.
+
+    Parameters
+    ----------
+    phi : (T, n_lag) float64, C-contiguous
+        Lagged inputs (zero before the window) shared by the group.
+    coef : (n_lag, M) float64, C-contiguous
+        FIR coefficients of each model (zero-padded).
+    a : (n_max, M) float64
+        ``a_1..`` of each model, zero-padded; models sorted by ``n_a`` descending.
+    cnt : (n_max,) int64
+        ``cnt[i]`` = number of models with ``n_a > i`` (a prefix of the columns).
+    u : (T,) float64
+        Measured output.
+    k0 : int
+        First sample of the error sum (the second half).
+    block : int
+        Samples per time block.
+    err : (M,) float64
+        Output: ``sum_{k >= k0} (y(k) - u(k))^2``.
+    """
+    T = phi.shape[0]
+    M = coef.shape[1]
+    H = a.shape[0]
+    buf = np.zeros((H + block, M))
+    for m in range(M):
+        err[m] = 0.0
+    for s in range(0, T, block):
+        nb = min(block, T - s)
+        np.dot(phi[s : s + nb], coef, buf[H : H + nb])
+        for r in range(H, H + nb):
+            yk = buf[r]
+            for i in range(H):
+                ai = a[i]
+                yp = buf[r - 1 - i]
+                for m in range(cnt[i]):
+                    yk[m] -= ai[m] * yp[m]
+            if s + r - H >= k0:
+                uk = u[s + r - H]
+                for m in range(M):
+                    d = yk[m] - uk
+                    err[m] += d * d
+        # keep the last H outputs as history of the next block
+        for i in range(H):
+            for m in range(M):
+                buf[i, m] = buf[nb + i, m]

@@ -1,0 +1,226 @@
+"""Fast fit and simulation of every model of an ARX grid on one dataset.
+
+The method is the paper's (Sec. II.D); only the arithmetic is shared between models:
+
+1. One regressor matrix ``Phi`` holds every lag any model uses: ``u(k-1..k-NA)``,
+   ``e(k-0..k-LE)``, ``x(k-0..k-LX)`` (zero before the window).
+2. All models are fitted on the same rows ``k = max_lag .. n//2 - 1`` (first half). One QR
+   ``[Phi | u] = Q R`` of those rows; a model with column set S solves
+   ``(R_S^T R_S) theta = R_S^T r_u``. The normal matrices are principal sub-matrices of
+   ``G = R^T R``; one Cholesky factor per *family* (models differing only in ``n_a``, u lags
+   ordered last) serves all its members, and one refinement step with the residual computed
+   from ``R`` (corrected semi-normal equations) restores QR accuracy.
+3. Every model is simulated over the whole window (output error, zero initial conditions).
+   Models sharing the delays ``(n_ke, n_kx)`` share their FIR regressors: one matrix product per
+   time block gives all their FIR parts, a compiled recursion applies ``1/A`` to all of them.
+4. ``V`` is the mean squared simulation error over the second half.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import _kernels
+from .grid import ArxGrid
+
+__all__ = ["RegressorLayout", "lagged", "regressors", "GridFit", "fit_grid", "simulate_grid"]
+
+_TIME_BLOCK = 64  # samples per FIR block of the simulation (keeps a group's buffer in L2)
+
+
+def lagged(s: np.ndarray, lags) -> np.ndarray:
+    """Columns ``s(k - lag)`` for each lag, zero where ``k - lag < 0``.
+
+    Parameters
+    ----------
+    s : (T,) array_like
+    lags : iterable of int >= 0
+
+    Returns
+    -------
+    out : (T, len(lags)) ndarray
+    """
+    s = np.asarray(s, dtype=float)
+    lags = list(lags)
+    out = np.zeros((s.shape[0], len(lags)))
+    for j, lag in enumerate(lags):
+        out[lag:, j] = s[: s.shape[0] - lag] if lag else s
+    return out
+
+
+@dataclass(frozen=True)
+class RegressorLayout:
+    """Column layout of the shared regressor ``[u lags 1..n_u | e lags 0..l_e | x lags 0..l_x]``."""
+
+    n_u: int
+    l_e: int
+    l_x: int  # -1: no x columns
+
+    @classmethod
+    def of(cls, grid: ArxGrid) -> "RegressorLayout":
+        l_x = max(grid.n_kx) + max(grid.n_bx) - 1 if max(grid.n_bx) > 0 else -1
+        return cls(max(grid.n_a), max(grid.n_ke) + max(grid.n_be) - 1, l_x)
+
+    @property
+    def n_columns(self) -> int:
+        return self.n_u + self.l_e + 1 + self.l_x + 1
+
+    def u(self, lag):
+        """Column of ``u(k - lag)``, ``lag >= 1``."""
+        return np.asarray(lag) - 1
+
+    def e(self, lag):
+        """Column of ``e(k - lag)``."""
+        return self.n_u + np.asarray(lag)
+
+    def x(self, lag):
+        """Column of ``x(k - lag)``."""
+        return self.n_u + self.l_e + 1 + np.asarray(lag)
+
+
+def regressors(u, e, x, layout: RegressorLayout) -> np.ndarray:
+    """The shared regressor matrix over the whole window, shape (T, layout.n_columns)."""
+    return np.hstack(
+        [
+            lagged(u, range(1, layout.n_u + 1)),
+            lagged(e, range(layout.l_e + 1)),
+            lagged(x, range(layout.l_x + 1)),
+        ]
+    )
+
+
+@dataclass(frozen=True)
+class GridFit:
+    """Coefficients of the distinct fits of a grid (row ``i`` = fit index ``i``).
+
+    Attributes
+    ----------
+    n_a, n_be, n_bx, n_ke, n_kx : (F,) ndarray of int
+        Orders (``n_kx`` of a fit without output response is the grid's first value).
+    a : (F, max n_a) ndarray
+        ``a_1 .. a_na`` zero-padded (``A = 1 + a_1 q^-1 + ...``).
+    b_e : (F, max n_be) ndarray
+    b_x : (F, max n_bx) ndarray
+    first_row, n_fit_rows : int
+        Fitted samples ``first_row .. first_row + n_fit_rows - 1``.
+    """
+
+    n_a: np.ndarray
+    n_be: np.ndarray
+    n_bx: np.ndarray
+    n_ke: np.ndarray
+    n_kx: np.ndarray
+    a: np.ndarray
+    b_e: np.ndarray
+    b_x: np.ndarray
+    first_row: int
+    n_fit_rows: int
+
+
+def _distinct_orders(table: np.ndarray):
+    rows = table[table["distinct"]]
+    return tuple(rows[k].astype(np.int64) for k in ("n_a", "n_be", "n_bx", "n_ke", "n_kx"))
+
+
+def fit_grid(u, e, x, grid: ArxGrid, table: np.ndarray, *, n_refine: int = 1) -> GridFit:
+    """Least-squares fit of every distinct model of ``grid`` on the first half of the window.
+
+    Parameters
+    ----------
+    u, e, x : (T,) ndarray
+        Signals at the identification rate.
+    grid : ArxGrid
+    table : ndarray
+        Model table of ``grid`` (:func:`hoexp.analysis.grid.model_table`).
+    n_refine : int, optional
+        Refinement steps (see :func:`hoexp.analysis._kernels.fit_families`).
+
+    Returns
+    -------
+    GridFit
+    """
+    T = u.shape[0]
+    layout = RegressorLayout.of(grid)
+    k0, k1 = grid.max_lag, T // 2
+    n_rows = k1 - k0
+    if n_rows <= grid.max_parameters:
+        raise ValueError(
+            f"{T} samples give {n_rows} fit rows (first half from the largest lag {k0}); "
+            f"the grid needs more than {grid.max_parameters}"
+        )
+    phi = regressors(u, e, x, layout)
+    R = np.linalg.qr(np.column_stack([phi[k0:k1], u[k0:k1]]), mode="r")
+    G = R.T @ R
+
+    n_a, n_be, n_bx, n_ke, n_kx = _distinct_orders(table)
+    na_values = np.asarray(grid.n_a, dtype=np.int64)
+    n_na = len(na_values)
+    # families: fits that differ only in n_a; table order has n_a slowest, so sort it last
+    order = np.lexsort((n_a, n_kx, n_bx, n_be, n_ke)).reshape(-1, n_na)
+    head = order[:, 0]
+    fam_be, fam_bx, fam_ke, fam_kx = n_be[head], n_bx[head], n_ke[head], n_kx[head]
+    p_max = max(grid.n_be) + max(grid.n_bx) + max(grid.n_a)
+    cols = np.full((len(head), max(p_max, 1)), -1, dtype=np.int64)
+    j = np.arange(cols.shape[1])
+    e_part = j[None, :] < fam_be[:, None]
+    x_part = (j[None, :] >= fam_be[:, None]) & (j[None, :] < (fam_be + fam_bx)[:, None])
+    u_part = (j[None, :] >= (fam_be + fam_bx)[:, None]) & (
+        j[None, :] < (fam_be + fam_bx)[:, None] + max(grid.n_a)
+    )
+    cols = np.where(e_part, layout.e(fam_ke[:, None] + j[None, :]), cols)
+    cols = np.where(x_part, layout.x(fam_kx[:, None] + j[None, :] - fam_be[:, None]), cols)
+    cols = np.where(u_part, layout.u(1 + j[None, :] - (fam_be + fam_bx)[:, None]), cols)
+    F = len(n_a)
+    a = np.zeros((F, max(grid.n_a)))
+    b_e = np.zeros((F, max(grid.n_be)))
+    b_x = np.zeros((F, max(grid.n_bx)))
+    _kernels.fit_families(
+        G, R, cols, fam_be + fam_bx, na_values, order, int(n_refine), a, b_e, b_x, fam_be, fam_bx
+    )
+    return GridFit(n_a, n_be, n_bx, n_ke, n_kx, a, b_e, b_x, k0, n_rows)
+
+
+def simulate_grid(u, e, x, fit: GridFit) -> np.ndarray:
+    """Sum of squared output-error simulation errors over the second half, per fit.
+
+    Every model is simulated over the whole window from the measured ``e`` and ``x`` with
+    zero initial conditions; the error is summed over samples ``T//2 .. T-1``.
+
+    Returns
+    -------
+    sse : (F,) ndarray
+        NaN or inf for models whose simulation diverges.
+    """
+    T = u.shape[0]
+    k0 = T // 2
+    nbe_max, nbx_max = fit.b_e.shape[1], fit.b_x.shape[1]
+    sse = np.empty(len(fit.n_a))
+    has_x = fit.n_bx > 0
+    # groups of fits that share (n_ke, n_kx) [or n_ke alone, without output response]
+    key = fit.n_ke * (fit.n_kx.max() + 2) + np.where(has_x, fit.n_kx + 1, 0)
+    order = np.lexsort((-fit.n_a, key))
+    bounds = np.flatnonzero(np.diff(key[order])) + 1
+    for idx in np.split(order, bounds):
+        ke, kx, with_x = fit.n_ke[idx[0]], fit.n_kx[idx[0]], has_x[idx[0]]
+        phi_e = _lag_block(e, ke, nbe_max)
+        coef = fit.b_e[idx].T
+        if with_x:
+            phi = np.hstack([phi_e, _lag_block(x, kx, nbx_max)])
+            coef = np.vstack([coef, fit.b_x[idx].T])
+        else:
+            phi = phi_e
+        a = np.ascontiguousarray(fit.a[idx].T)
+        cnt = (fit.n_a[idx][None, :] > np.arange(a.shape[0])[:, None]).sum(axis=1)
+        err = np.empty(len(idx))
+        _kernels.simulate_group(
+            np.ascontiguousarray(phi), np.ascontiguousarray(coef), a, cnt.astype(np.int64),
+            u, k0, _TIME_BLOCK, err,
+        )
+        sse[idx] = err
+    return sse
+
+
+def _lag_block(s, first_lag, n):
+    return lagged(s, range(first_lag, first_lag + n))
