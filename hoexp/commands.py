@@ -10,7 +10,65 @@ from .plan import load_plan, plan_sha256, resolve_plan_path
 
 
 def add_more_commands(sub) -> None:
-    """Subcommands contributed by later parts (analysis, station, replay) register here."""
+    """Subcommands of the later parts (analysis, station, replay)."""
+    p = sub.add_parser("analyze", help="ARX/mBIC identification of recorded measurement runs, with figures")
+    p.add_argument("paths", nargs="+", help="recordings: MCAP files or folders (e.g. a whole session)")
+    p.add_argument("--out", default="reports/analysis", help="report folder (default: reports/analysis)")
+    p.add_argument("--scheduler", default=None, help="address of an existing Dask scheduler (default: a local cluster)")
+    p.add_argument("--grid", default=None,
+                   help="ARX order grid, e.g. 'n_a=1-7,n_be=1-8,n_ke=0-12,n_bx=0-5,n_kx=0-9' (default: the plan's)")
+    p.add_argument("--c", default=None, help="c values for the tables, e.g. 1,3,5,10 (default: the plan's)")
+    p.add_argument("--no-progress", action="store_true")
+
+
+def parse_grid(text: str | None):
+    """``n_a=1-7,n_be=1-8,...`` -> ArxGrid (missing orders keep the paper's defaults)."""
+    if not text:
+        return None
+    from .analysis import ArxGrid
+
+    ranges = {}
+    for part in text.split(","):
+        name, _, span = part.strip().partition("=")
+        lo, _, hi = span.partition("-")
+        if name not in ("n_a", "n_be", "n_ke", "n_bx", "n_kx") or not lo.strip().isdigit() or \
+                (hi and not hi.strip().isdigit()):
+            raise HoexpError(f"--grid: {part.strip()!r} is not ORDER=LOW-HIGH with ORDER one of n_a, n_be, "
+                             "n_ke, n_bx, n_kx and whole numbers")
+        lo_i, hi_i = int(lo), int(hi or lo)
+        if hi_i < lo_i:
+            raise HoexpError(f"--grid: {part.strip()!r}: HIGH must be >= LOW")
+        ranges[name] = range(lo_i, hi_i + 1)
+    try:
+        return ArxGrid(**ranges)
+    except ValueError as exc:
+        raise HoexpError(f"--grid {text!r}: {exc}") from None
+
+
+def parse_c_values(text: str | None):
+    if not text:
+        return None
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise HoexpError(f"--c {text!r}: give comma-separated numbers, e.g. 1,3,5,10") from None
+    if any(not v > 0 for v in values):
+        raise HoexpError(f"--c {text!r}: every c must be > 0")
+    return values
+
+
+def cmd_analyze(args) -> int:
+    from .analysis.pipeline import analyze_paths
+
+    grid = parse_grid(args.grid)
+    if grid is not None:
+        print(f"ARX grid: {grid.size} models")
+    result = analyze_paths(args.paths, Path(args.out), scheduler=args.scheduler, grid=grid,
+                           c_values=parse_c_values(args.c), progress=not args.no_progress)
+    for path, why in result["skipped"]:
+        print(f"  skipped {path}: {why}")
+    print(f"report: {Path(args.out).resolve()}")
+    return 1 if result["errors"] else 0
 
 
 def _load(plan_arg: str):
@@ -70,7 +128,7 @@ def cmd_demo(args) -> int:
     print(f"\nrecordings: {session.session_dir}  ({wall:.1f} s wall)")
     if not args.no_analysis:
         try:
-            from .analysis.report import analyze_paths
+            from .analysis.pipeline import analyze_paths
         except ImportError:
             print("analysis: not available in this version")
             return 0

@@ -88,8 +88,8 @@ class _RecordingSink:
         self.ticks = 0
 
     def __call__(self, sample: TickSample) -> None:
-        s = TickSample(*(float(v[0]) if isinstance(v, np.ndarray) else v for v in sample))
-        s = s._replace(k=int(s.k), in_window=bool(s.in_window))
+        ndarray = np.ndarray
+        s = TickSample._make([v.item(0) if type(v) is ndarray else v for v in sample])
         self.writer.write_tick(s)
         self.ticks += 1
         if s.in_window:

@@ -15,7 +15,7 @@ the tests all run this same code. Every array has a leading batch axis.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -25,16 +25,15 @@ from .sample import TickSample
 from .vehicle import ControlledElement, Washout
 
 
-@dataclass(frozen=True)
-class Observation:
+class Observation(NamedTuple):
     """What can be perceived at tick k (arrays of shape (batch,); motion (batch, 3))."""
 
     k: int
     t: float
     e: np.ndarray
     """Displayed error, deg."""
-    f_t: np.ndarray
-    """Target, deg (shown on the pursuit display only)."""
+    f_t: float
+    """Target, deg (shown on the pursuit display only; common to the batch)."""
     x: np.ndarray
     """Output, deg (shown on the pursuit display only)."""
     x_dot: np.ndarray
@@ -93,14 +92,15 @@ class TrackingLoop:
         return self.k >= self.n_ticks
 
     def observe(self) -> Observation:
-        x = self.element.state[:, 0]
-        f_t = np.full(self.batch, self._f_t[self.k])
-        return Observation(self.k, self.k * self.dt_s, f_t - x, f_t, x.copy(), self.element.state[:, 1].copy(),
-                           self.platform_state.copy(), self.condition)
+        state = self.element.state
+        x = state[:, 0].copy()
+        f_t = self._f_t[self.k]
+        return Observation(self.k, self.k * self.dt_s, f_t - x, f_t, x, state[:, 1].copy(), self.platform_state,
+                           self.condition)
 
     def report_platform(self, state) -> None:
         """Hand in the platform state the next observation will show (yaw, rate, acc)."""
-        self.platform_state = np.asarray(state, float).reshape(self.batch, 3)
+        self.platform_state = np.array(state, float).reshape(self.batch, 3)  # a copy: observations keep theirs
 
     def stick_to_u(self, stick_deg) -> tuple[np.ndarray, np.ndarray]:
         """Dead zone and deflection limit of the stick, then u = gain * stick."""
@@ -112,7 +112,8 @@ class TrackingLoop:
         s = self._stick
         if s.dead_zone_deg > 0:
             stick = np.sign(stick) * np.maximum(np.abs(stick) - s.dead_zone_deg, 0.0)
-        stick = np.minimum(np.maximum(stick, -s.limit_deg), s.limit_deg)
+        if np.abs(stick).max() > s.limit_deg:
+            stick = np.minimum(np.maximum(stick, -s.limit_deg), s.limit_deg)
         return stick, s.gain * stick
 
     def step(self, stick_deg) -> TickSample:

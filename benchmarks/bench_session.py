@@ -1,0 +1,58 @@
+"""How many times faster than real time a headless session runs (issue 2's goal: >= 200x).
+
+Run on one core:
+
+    taskset -c 0 .venv/bin/python benchmarks/bench_session.py [--plan roggenkamper2016_yaw] [--subject 3]
+
+Reports the simulated run time (all ticks of all runs), the wall time of the session (imports
+and the one-off numba compilation excluded, remnant-gain computation included), their ratio,
+and the per-tick cost with and without recording.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import tempfile
+import time
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--plan", default="roggenkamper2016_yaw")
+    ap.add_argument("--subject", default="3")
+    args = ap.parse_args()
+
+    from hoexp.clock import FastClock, run_ticks
+    from hoexp.commands import headless_session
+    from hoexp.inputs import ModelPilotSource
+    from hoexp.plan import load_plan, resolve_plan_path
+    from hoexp.platform import PlatformModel
+    from hoexp.tick import TrackingLoop
+
+    plan = load_plan(resolve_plan_path(args.plan))
+    c = plan.condition_order(args.subject)[0]
+    loop = TrackingLoop(plan, c)
+    src = ModelPilotSource(plan, c, k_n=1.0)
+    plat = PlatformModel(plan.platform, plan.timing.dt_s)
+    run_ticks(loop, src, plat, FastClock(), lambda s: None, n_ticks=100)  # compile once
+    t0 = time.perf_counter()
+    run_ticks(loop, src, plat, FastClock(), lambda s: None)
+    tick_us = (time.perf_counter() - t0) / loop.n_ticks * 1e6
+
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        session, wall = headless_session(args.plan, args.subject, tmp, log=lambda s: None)
+        ticks = sum(r.ticks for runs in session.results.values() for r in runs)
+    simulated = ticks * plan.timing.dt_s
+    runs = sum(len(v) for v in session.results.values())
+    print(f"plan {plan.name}, subject {args.subject}: {runs} runs, {ticks} ticks = {simulated:.1f} s simulated")
+    print(f"session wall time {wall:.2f} s -> {simulated / wall:.0f}x real time")
+    print(f"per tick: {tick_us:.1f} us without recording, {wall / ticks * 1e6:.1f} us with recording")
+
+
+if __name__ == "__main__":
+    main()
