@@ -21,7 +21,8 @@ Interpolation is of log-magnitude versus log-frequency (exact for power laws suc
 ``1/Hc`` of a double integrator) and of unwrapped phase versus frequency (exact for time
 delays); ``"cubic"`` (default) uses not-a-knot cubic splines through all bins of the other
 input, ``"linear"`` straight lines between neighbouring bins (the classic choice). Beyond the
-other input's outermost bins the end pieces are extrapolated. The interpolation is the method's
+other input's outermost bins both extrapolate the straight line through the two outermost
+bins (a spline's end polynomial extrapolates badly). The interpolation is the method's
 only approximation: with the paper's Table 2 bins and a Table 4 operator it is below 1-2 % up
 to ~10 rad/s but reaches ~20 % near 13-15 rad/s, where bins are sparse and the neuromuscular
 resonance lies between them (see docs/identification.md).
@@ -85,15 +86,16 @@ def _interp_ratio(omega_src, ratio_src, omega_dst, kind):
     lmag = np.log(np.abs(ratio_src))
     phase = np.unwrap(np.angle(ratio_src))
     lw_src, lw_dst = np.log(omega_src), np.log(omega_dst)
-    if kind == "cubic":
-        lm = interpolate.CubicSpline(lw_src, lmag)(lw_dst)
-        ph = interpolate.CubicSpline(omega_src, phase)(omega_dst)
-    else:
-        k = np.clip(np.searchsorted(omega_src, omega_dst) - 1, 0, len(omega_src) - 2)
-        t_log = (lw_dst - lw_src[k]) / (lw_src[k + 1] - lw_src[k])
-        t_lin = (omega_dst - omega_src[k]) / (omega_src[k + 1] - omega_src[k])
-        lm = lmag[k] + t_log * (lmag[k + 1] - lmag[k])
-        ph = phase[k] + t_lin * (phase[k + 1] - phase[k])
+    # straight lines between neighbouring bins, and beyond the outermost ones
+    k = np.clip(np.searchsorted(omega_src, omega_dst) - 1, 0, len(omega_src) - 2)
+    t_log = (lw_dst - lw_src[k]) / (lw_src[k + 1] - lw_src[k])
+    t_lin = (omega_dst - omega_src[k]) / (omega_src[k + 1] - omega_src[k])
+    lm = lmag[k] + t_log * (lmag[k + 1] - lmag[k])
+    ph = phase[k] + t_lin * (phase[k + 1] - phase[k])
+    if kind == "cubic" and len(omega_src) > 2:
+        inside = (omega_dst >= omega_src[0]) & (omega_dst <= omega_src[-1])
+        lm[inside] = interpolate.CubicSpline(lw_src, lmag)(lw_dst[inside])
+        ph[inside] = interpolate.CubicSpline(omega_src, phase)(omega_dst[inside])
     return np.exp(lm + 1j * ph)
 
 
