@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["fit_families", "schur_cohn_stable", "simulate_group"]
+__all__ = ["fit_families", "schur_cohn_stable", "simulate_group", "simulate_all"]
 
 
 @njit(cache=True)
@@ -234,3 +234,55 @@ def simulate_group(phi, coef, a, cnt, u, k0, block, err):
         for i in range(H):
             for m in range(M):
                 buf[i, m] = buf[nb + i, m]
+
+
+@njit(cache=True)
+def simulate_all(lag_e, lag_x, starts, n_ke, n_kx, with_x, a, b_e, b_x, n_a, u, k0, block, err):
+    """:func:`simulate_group` for every group of fits (models sorted by group, then ``n_a``).
+
+    Parameters
+    ----------
+    lag_e, lag_x : (T, l_e + 1), (T, l_x + 1) float64
+        ``e(k - lag)`` and ``x(k - lag)`` for all lags (zero before the window).
+    starts : (G + 1,) int64
+        Group ``g`` is rows ``starts[g] .. starts[g+1] - 1`` of the sorted arrays.
+    n_ke, n_kx : (G,) int64
+        Delays of each group.
+    with_x : (G,) bool
+        Whether the group has an output response.
+    a, b_e, b_x : (F, .) float64
+        Coefficients of the sorted fits, zero-padded; within a group ``n_a`` descends.
+    n_a : (F,) int64
+    u : (T,) float64
+    k0, block : int
+    err : (F,) float64
+        Output, in the sorted order.
+    """
+    T = u.shape[0]
+    nbe = b_e.shape[1]
+    nbx = b_x.shape[1]
+    na = a.shape[1]
+    for g in range(starts.shape[0] - 1):
+        s = starts[g]
+        M = starts[g + 1] - s
+        k = nbe + (nbx if with_x[g] else 0)
+        phi = np.empty((T, k))
+        coef = np.empty((k, M))
+        for r in range(T):
+            for j in range(nbe):
+                phi[r, j] = lag_e[r, n_ke[g] + j]
+            for j in range(k - nbe):
+                phi[r, nbe + j] = lag_x[r, n_kx[g] + j]
+        for m in range(M):
+            for j in range(nbe):
+                coef[j, m] = b_e[s + m, j]
+            for j in range(k - nbe):
+                coef[nbe + j, m] = b_x[s + m, j]
+        ag = np.empty((na, M))
+        cnt = np.zeros(na, dtype=np.int64)
+        for m in range(M):
+            for i in range(na):
+                ag[i, m] = a[s + m, i]
+                if n_a[s + m] > i:
+                    cnt[i] += 1
+        simulate_group(phi, coef, ag, cnt, u, k0, block, err[s : s + M])

@@ -194,33 +194,21 @@ def simulate_grid(u, e, x, fit: GridFit) -> np.ndarray:
         NaN or inf for models whose simulation diverges.
     """
     T = u.shape[0]
-    k0 = T // 2
-    nbe_max, nbx_max = fit.b_e.shape[1], fit.b_x.shape[1]
-    sse = np.empty(len(fit.n_a))
     has_x = fit.n_bx > 0
-    # groups of fits that share (n_ke, n_kx) [or n_ke alone, without output response]
+    # groups of fits that share (n_ke, n_kx) [or n_ke alone, without output response];
+    # within a group n_a descends, so the fits with n_a > i are a prefix of its columns
     key = fit.n_ke * (fit.n_kx.max() + 2) + np.where(has_x, fit.n_kx + 1, 0)
     order = np.lexsort((-fit.n_a, key))
-    bounds = np.flatnonzero(np.diff(key[order])) + 1
-    for idx in np.split(order, bounds):
-        ke, kx, with_x = fit.n_ke[idx[0]], fit.n_kx[idx[0]], has_x[idx[0]]
-        phi_e = _lag_block(e, ke, nbe_max)
-        coef = fit.b_e[idx].T
-        if with_x:
-            phi = np.hstack([phi_e, _lag_block(x, kx, nbx_max)])
-            coef = np.vstack([coef, fit.b_x[idx].T])
-        else:
-            phi = phi_e
-        a = np.ascontiguousarray(fit.a[idx].T)
-        cnt = (fit.n_a[idx][None, :] > np.arange(a.shape[0])[:, None]).sum(axis=1)
-        err = np.empty(len(idx))
-        _kernels.simulate_group(
-            np.ascontiguousarray(phi), np.ascontiguousarray(coef), a, cnt.astype(np.int64),
-            u, k0, _TIME_BLOCK, err,
-        )
-        sse[idx] = err
+    starts = np.r_[0, np.flatnonzero(np.diff(key[order])) + 1, len(order)].astype(np.int64)
+    head = order[starts[:-1]]
+    l_e = int((fit.n_ke + fit.b_e.shape[1]).max())
+    l_x = int((fit.n_kx + fit.b_x.shape[1]).max())
+    err = np.empty(len(order))
+    _kernels.simulate_all(
+        lagged(e, range(l_e)), lagged(x, range(l_x)), starts, fit.n_ke[head], fit.n_kx[head],
+        has_x[head], np.ascontiguousarray(fit.a[order]), np.ascontiguousarray(fit.b_e[order]),
+        np.ascontiguousarray(fit.b_x[order]), fit.n_a[order], u, T // 2, _TIME_BLOCK, err,
+    )
+    sse = np.empty_like(err)
+    sse[order] = err
     return sse
-
-
-def _lag_block(s, first_lag, n):
-    return lagged(s, range(first_lag, first_lag + n))

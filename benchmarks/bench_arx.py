@@ -1,0 +1,160 @@
+"""Benchmark of the full ARX grid identification on one dataset, against the naive path.
+
+Usage::
+
+    .venv/bin/python benchmarks/bench_arx.py [--repeat 7] [--naive 500] [--seed 0] [--warm-cache]
+
+Dataset: a linear closed loop like the paper's condition C3 (Table 4 operator, ``Kc = 10``
+double integrator, Table 2 forcing functions, remnant through the Eq. 15 filter scaled to
+``F_n = sigma_n^2 / sigma_u^2 = 0.15``), simulated at 100 Hz with 20 s run-in; the 81.92 s
+window (8192 samples) is passed to :func:`hoexp.analysis.identify`, which decimates it to
+2048 samples at 25 Hz and fits all 43,680 grid models (37,128 distinct fits).
+
+Measured, on one core (all thread pools set to 1 before numpy/numba are imported):
+
+* fast path: wall time of ``identify`` (min and median of ``--repeat`` calls, compiled);
+* numba compile: the first call with an empty numba cache (a fresh ``NUMBA_CACHE_DIR``, unless
+  ``--warm-cache``) minus a compiled call;
+* naive reference: per model ``numpy.linalg.lstsq`` on its own regressor matrix plus
+  ``scipy.signal.lfilter`` simulation and ``V`` (:mod:`hoexp.analysis.reference`), timed on a
+  random sample of ``--naive`` distinct models and extrapolated to all 37,128 distinct fits;
+* peak memory: ``tracemalloc`` peak of one ``identify`` call (numpy allocations) and the
+  process peak RSS (``ru_maxrss``) after the fast runs;
+* accuracy: max relative difference of ``V`` (stable models with finite ``V``) and of the
+  coefficient vector over the sampled models.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+
+THREAD_VARS = ("NUMBA_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+def _parse():
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--repeat", type=int, default=7, help="timed fast calls (default 7)")
+    p.add_argument("--naive", type=int, default=500, help="models for the naive path (default 500)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--warm-cache", action="store_true", help="use the normal numba cache (no cold compile)")
+    return p.parse_args()
+
+
+ARGS = _parse() if __name__ == "__main__" else None
+for _v in THREAD_VARS:
+    os.environ[_v] = "1"
+if ARGS is not None and not ARGS.warm_cache:
+    os.environ["NUMBA_CACHE_DIR"] = tempfile.mkdtemp(prefix="hoexp-numba-")
+
+import resource  # noqa: E402
+import time  # noqa: E402
+import tracemalloc  # noqa: E402
+
+import numpy as np  # noqa: E402
+from scipy import signal  # noqa: E402
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+
+from hoexp.analysis import identify, resample  # noqa: E402
+from hoexp.analysis import synthetic as syn  # noqa: E402
+from hoexp.analysis.reference import naive_fit, naive_simulate  # noqa: E402
+
+FS = 100.0
+WINDOW = 8192
+RUN_IN = 2000
+KC = 10.0
+C3 = dict(K_pe=0.2899, T_L=0.3662, K_px=0.1767, tau_e=0.3168, tau_x=0.1223, omega_nm=11.8858, zeta_nm=0.1406)
+
+
+def dataset(seed: int, f_n: float = 0.15):
+    """C3-like closed loop at 100 Hz; remnant scaled (by superposition) to the given F_n."""
+    t = np.arange(WINDOW + RUN_IN) / FS
+    T2 = syn.TABLE2
+    f_t = syn.sum_of_sines(t, T2["n_t"], T2["A_t"], T2["phi_t"])
+    w_d = 2 * np.pi * T2["n_d"] / syn.WINDOW_S
+    d_in = syn.sum_of_sines(t, T2["n_d"], T2["A_d"] * w_d**2 / KC, T2["phi_d"])
+    p = C3
+    H_pe = syn.precision_model(p["K_pe"], p["T_L"], p["tau_e"], p["omega_nm"], p["zeta_nm"], FS)
+    H_px = syn.output_response_model(p["K_px"], p["tau_x"], p["omega_nm"], p["zeta_nm"], FS)
+    H_c = syn.double_integrator(KC, FS)
+    n1 = signal.lfilter(*syn.remnant_filter(fs_hz=FS), np.random.default_rng(seed).standard_normal(t.size))
+    forced = syn.simulate_closed_loop(H_pe, H_px, H_c, f_t, d_in, 0 * t, FS, run_in=RUN_IN)
+    noise = syn.simulate_closed_loop(H_pe, H_px, H_c, 0 * t, 0 * t, n1, FS, run_in=RUN_IN)
+    # F_n = K^2 var(n1) / var(u_f + K u_n)  (u_f and u_n nearly uncorrelated)
+    k = np.sqrt(f_n * forced.u.var() / (noise.n.var() - f_n * noise.u.var()))
+    cl = syn.simulate_closed_loop(H_pe, H_px, H_c, f_t, d_in, k * n1, FS, run_in=RUN_IN)
+    return cl.u, cl.e, cl.x, float(cl.n.var() / cl.u.var())
+
+
+def naive_v(u, e, x, orders, first_row):
+    """Naive path for one model: lstsq fit, lfilter simulation, V on the second half."""
+    a, b_e, b_x = naive_fit(u, e, x, orders, first_row)
+    u_hat = naive_simulate(e, x, a, b_e, b_x, orders[3], orders[4])
+    half = u.shape[0] // 2
+    with np.errstate(all="ignore"):
+        return float(np.mean((u_hat[half:] - u[half:]) ** 2)), np.r_[a, b_e, b_x]
+
+
+def main(args):
+    u, e, x, f_n = dataset(args.seed)
+    print(f"dataset: C3-like closed loop, 100 Hz, {u.size} samples, F_n = {f_n:.3f}")
+
+    t0 = time.perf_counter()
+    ident = identify(u, e, x, FS)
+    t_first = time.perf_counter() - t0
+
+    times = []
+    for _ in range(args.repeat):
+        t0 = time.perf_counter()
+        ident = identify(u, e, x, FS)
+        times.append(time.perf_counter() - t0)
+    t_fast, t_med = min(times), float(np.median(times))
+    rss_mib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+    tracemalloc.start()
+    identify(u, e, x, FS)
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+
+    m = ident.models
+    n_distinct = int(m["distinct"].sum())
+    u25, e25, x25 = resample(np.vstack([u, e, x]), FS)
+    rng = np.random.default_rng(args.seed + 1)
+    rows = rng.choice(np.flatnonzero(m["distinct"]), args.naive, replace=False)
+    orders = [tuple(int(m[k][i]) for k in ("n_a", "n_be", "n_bx", "n_ke", "n_kx")) for i in rows]
+    t0 = time.perf_counter()
+    ref = [naive_v(u25, e25, x25, o, ident.first_row) for o in orders]
+    t_naive_each = (time.perf_counter() - t0) / len(rows)
+    t_naive = t_naive_each * n_distinct
+
+    rel_v, rel_c = [], []
+    for i, (v_ref, theta_ref) in zip(rows, ref):
+        mod = ident.model(i)
+        theta = np.r_[mod.a, mod.b_e, mod.b_x]
+        rel_c.append(np.linalg.norm(theta - theta_ref) / np.linalg.norm(theta_ref))
+        if mod.stable and np.isfinite(v_ref):
+            rel_v.append(abs(mod.V - v_ref) / v_ref)
+
+    print(f"grid: {ident.size} models ({n_distinct} distinct fits), N = {ident.N}, "
+          f"fit rows {ident.first_row}..{ident.first_row + ident.n_fit_rows - 1}")
+    print(f"fast path      : {t_fast * 1e3:8.1f} ms (min of {args.repeat}), median {t_med * 1e3:.1f} ms")
+    print(f"numba compile  : {max(t_first - t_fast, 0.0):8.2f} s  (first call {t_first:.2f} s, "
+          f"{'warm cache' if args.warm_cache else 'empty cache'})")
+    print(f"naive path     : {t_naive:8.2f} s  ({t_naive_each * 1e3:.3f} ms/model x {n_distinct}, "
+          f"from {len(rows)} models; x 43,680 rows: {t_naive_each * ident.size:.2f} s)")
+    print(f"speed-up       : {t_naive / t_fast:8.0f} x")
+    print(f"peak memory    : {peak / 2**20:8.1f} MiB traced in identify(); process max RSS {rss_mib:.0f} MiB")
+    print(f"max rel V diff : {max(rel_v):.2e} over {len(rel_v)} stable sampled models "
+          f"(coefficients: {max(rel_c):.2e} over {len(rel_c)})")
+    print(f"selected c=1: {ident.selected(1.0).orders}, c=5: {ident.selected(5.0).orders}, "
+          f"critical c = {ident.critical_c:.2f}")
+    return dict(fast_s=t_fast, fast_median_s=t_med, compile_s=t_first - t_fast, naive_s=t_naive,
+                ratio=t_naive / t_fast, traced_peak_mib=peak / 2**20, max_rss_mib=rss_mib,
+                max_rel_v=max(rel_v), max_rel_coef=max(rel_c))
+
+
+if __name__ == "__main__":
+    main(ARGS)
