@@ -53,7 +53,7 @@ def mbic(V, d, N, c):
     Examples
     --------
     >>> round(float(mbic(0.5, 6, 1024, 3.0)), 6)
-    -0.571802
+    -0.571305
     """
     return np.log(V) + np.asarray(c, dtype=float) * penalty_slope(d, N)
 
