@@ -23,8 +23,8 @@ delays); ``"cubic"`` (default) uses not-a-knot cubic splines through all bins of
 input, ``"linear"`` straight lines between neighbouring bins (the classic choice). Beyond the
 other input's outermost bins both extrapolate the straight line through the two outermost
 bins (a spline's end polynomial extrapolates badly). The interpolation is the method's
-only approximation: with the paper's Table 2 bins and a Table 4 operator it is below 1-2 % up
-to ~10 rad/s but reaches ~20 % near 13-15 rad/s, where bins are sparse and the neuromuscular
+only approximation: with the paper's Table 2 bins and the Table 4 C3 operator it is <= 1.5 %
+below 8 rad/s but reaches ~27 % near 13-15 rad/s, where bins are sparse and the neuromuscular
 resonance lies between them (see docs/identification.md).
 """
 
