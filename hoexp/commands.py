@@ -20,6 +20,58 @@ def add_more_commands(sub) -> None:
     p.add_argument("--c", default=None, help="c values for the tables, e.g. 1,3,5,10 (default: the plan's)")
     p.add_argument("--no-progress", action="store_true")
 
+    p = sub.add_parser("analysis-service", help="analyse every recording announced on zenoh as it closes")
+    p.add_argument("--out", default="reports/live", help="report folder (default: reports/live)")
+    _zenoh_args(p)
+    p.add_argument("--grid", default=None, help="ARX order grid (as for analyze)")
+    p.add_argument("--c", default=None, help="c values of the summary, e.g. 1,3,5,10 (default: the plan's)")
+
+
+def _zenoh_args(p) -> None:
+    p.add_argument("--station", default="lab", help="station name in the zenoh keys (default: lab)")
+    p.add_argument("--endpoint", default=None, help="loopback zenoh endpoint (default: tcp/127.0.0.1:7447 "
+                   "or $HOEXP_ZENOH_ENDPOINT)")
+    p.add_argument("--zenoh-config", default=None, help="zenoh config file (replaces the loopback defaults)")
+
+
+def cmd_analysis_service(args) -> int:
+    import signal
+    import threading
+
+    from .analysis.service import AnalysisService
+    from .transport import open_session
+
+    stop = threading.Event()
+    signal.signal(signal.SIGTERM, lambda *a: stop.set())
+    session = open_session(args.endpoint, args.zenoh_config)
+    service = AnalysisService(session, args.station, Path(args.out), grid=parse_grid(args.grid),
+                              c_values=parse_c_values(args.c), log=lambda m: print(m, flush=True))
+    print(f"analysis service ready: station {args.station}, reports in {Path(args.out).resolve()}", flush=True)
+    try:
+        while not stop.wait(0.5):
+            pass
+    except KeyboardInterrupt:
+        pass
+    service.close()
+    session.close()
+    return 0
+
+
+def announcer(station: str, endpoint: str | None = None, config_file: str | None = None):
+    """A session's ``on_run_closed`` callback that announces each closed file on zenoh."""
+    from .transport import key, open_session, publish_json
+
+    session = open_session(endpoint, config_file)
+    topic = key(station, "recording", "closed")
+
+    def announce(result, spec):
+        publish_json(session, topic, dict(path=str(Path(result.path).resolve()), plan=spec.plan.name,
+                                          subject=spec.subject, condition=spec.condition, run_id=spec.run_id,
+                                          run_kind=spec.kind, status=result.status))
+
+    announce.session = session
+    return announce
+
 
 def parse_grid(text: str | None):
     """``n_a=1-7,n_be=1-8,...`` -> ArxGrid (missing orders keep the paper's defaults)."""
@@ -111,8 +163,9 @@ def headless_session(plan_arg: str, subject: str, recordings: str, *, clock: str
 
 
 def cmd_session(args) -> int:
+    announce = None if args.no_announce else announcer(args.station, args.endpoint, args.zenoh_config)
     session, wall = headless_session(args.plan, args.subject, args.recordings, clock=args.clock, f_n=args.f_n,
-                                     speed=args.speed)
+                                     speed=args.speed, on_run_closed=announce)
     print()
     print(session.summary())
     print(f"\nrecordings: {session.session_dir}")
