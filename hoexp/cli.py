@@ -27,6 +27,8 @@ def _session_parser(sub) -> None:
     p.add_argument("--f-n", type=float, default=None, help="remnant intensity F_n (default: the plan's)")
     p.add_argument("--speed", type=float, default=1.0,
                    help="with --clock realtime: run the wall-clock schedule this many times faster (demos, tests)")
+    p.add_argument("--platform", choices=["model", "zenoh"], default="model",
+                   help="model: the platform model in-process; zenoh: the `hoexp platform` process")
     p.add_argument("--no-announce", action="store_true",
                    help="do not announce closed recordings on zenoh (for the analysis service)")
     from .commands import _zenoh_args

@@ -43,6 +43,19 @@ class StopRun(Exception):
         self.reason = reason
 
 
+def warm_up(loop: TrackingLoop, source, platform, ticks: int = 3) -> None:
+    """Step the run's objects a few ticks off the clock, then reset them.
+
+    The first call of each compiled kernel loads it (tens of ms); doing that before the
+    clock starts keeps the first real-time ticks on schedule.
+    """
+    obs = loop.reset()
+    for _ in range(ticks):
+        loop.step(source.act(obs))
+        obs = loop.observe()
+    loop.reset()
+
+
 def run_ticks(loop: TrackingLoop, source, platform: Platform, clock, sink: Callable[[TickSample], None],
               n_ticks: int | None = None) -> int:
     """Drive `loop` for `n_ticks` ticks (default: the whole run); return the ticks done.
@@ -50,17 +63,24 @@ def run_ticks(loop: TrackingLoop, source, platform: Platform, clock, sink: Calla
     `sink` receives each tick's :class:`TickSample` (arrays of shape (batch,)), with the
     clock's lateness and the tick's compute time filled in.
     """
-    obs = loop.reset()
+    loop.reset()
     n = loop.n_ticks if n_ticks is None else n_ticks
+    # A link to a platform process hands over the newest state at the start of each tick.
+    latest = getattr(platform, "latest_state", None)
     clock.start()
     perf = time.perf_counter
     for k in range(n):
         lateness = clock.wait(k)
         t0 = perf()
+        if latest is not None:
+            loop.report_platform(latest())
+        obs = loop.observe()
         stick = source.act(obs)
         sample = loop.step(stick)
         loop.report_platform(platform.step(loop.setpoint))
-        obs = loop.observe()
+        sent = getattr(platform, "last_sent", None)
+        if sent is not None:  # a link may send something else (a ramp to neutral): record what was sent
+            sample = sample._replace(setpoint_yaw=sent[:, 0], setpoint_rate=sent[:, 1], setpoint_acc=sent[:, 2])
         compute = perf() - t0
         sink(sample._replace(tick_lateness=lateness, tick_compute=compute))
     return n

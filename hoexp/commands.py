@@ -20,6 +20,10 @@ def add_more_commands(sub) -> None:
     p.add_argument("--c", default=None, help="c values for the tables, e.g. 1,3,5,10 (default: the plan's)")
     p.add_argument("--no-progress", action="store_true")
 
+    p = sub.add_parser("platform", help="the motion-platform stand-in process (30 ms delay) on zenoh")
+    p.add_argument("plan", help="plan whose platform section to apply (delay, actuator, limits)")
+    _zenoh_args(p)
+
     p = sub.add_parser("analysis-service", help="analyse every recording announced on zenoh as it closes")
     p.add_argument("--out", default="reports/live", help="report folder (default: reports/live)")
     _zenoh_args(p)
@@ -32,6 +36,29 @@ def _zenoh_args(p) -> None:
     p.add_argument("--endpoint", default=None, help="loopback zenoh endpoint (default: tcp/127.0.0.1:7447 "
                    "or $HOEXP_ZENOH_ENDPOINT)")
     p.add_argument("--zenoh-config", default=None, help="zenoh config file (replaces the loopback defaults)")
+
+
+def cmd_platform(args) -> int:
+    import signal
+    import threading
+
+    from .platform_link import PlatformServer
+    from .transport import open_session
+
+    _, plan, _, _ = _load(args.plan)
+    stop = threading.Event()
+    signal.signal(signal.SIGTERM, lambda *a: stop.set())
+    session = open_session(args.endpoint, args.zenoh_config)
+    server = PlatformServer(session, args.station, plan.platform, plan.timing.tick_rate_hz)
+    print(f"platform ready: station {args.station}, delay {plan.platform.delay_s * 1000:.0f} ms", flush=True)
+    try:
+        while not stop.wait(0.5):
+            pass
+    except KeyboardInterrupt:
+        pass
+    server.close()
+    session.close()
+    return 0
 
 
 def cmd_analysis_service(args) -> int:
@@ -130,7 +157,8 @@ def _load(plan_arg: str):
 
 
 def headless_session(plan_arg: str, subject: str, recordings: str, *, clock: str = "fast", f_n=None,
-                     speed: float = 1.0, on_run_closed=None, log=print):
+                     speed: float = 1.0, on_run_closed=None, log=print, platform: str = "model",
+                     zenoh_session=None, station: str = "lab"):
     """Build and run a session with the simulated pilot and the in-process platform model."""
     from .closed_loop import remnant_gain
     from .inputs import ModelPilotSource
@@ -152,9 +180,25 @@ def headless_session(plan_arg: str, subject: str, recordings: str, *, clock: str
             return RealTimeClock(plan.timing.tick_rate_hz, speed=speed)
     else:
         make_clock = FastClock
+    if platform == "zenoh":
+        if zenoh_session is None:
+            raise HoexpError("platform 'zenoh' needs a zenoh session")
+        from .platform_link import PlatformLink
+
+        link = PlatformLink(zenoh_session, station, plan.timing.dt_s,
+                            silence_timeout_s=plan.platform.silence_timeout_s)
+
+        def make_platform(c):
+            if plan.conditions[c].motion.gain > 0:
+                link.require_alive()
+            link.reset()
+            return link
+    else:
+        def make_platform(c):
+            return PlatformModel(plan.platform, plan.timing.dt_s)
     session = Session(plan, text, sha, subject, Path(recordings),
                       make_source=lambda c: ModelPilotSource(plan, c, k_n=k_n[c]),
-                      make_platform=lambda c: PlatformModel(plan.platform, plan.timing.dt_s),
+                      make_platform=make_platform,
                       make_clock=make_clock, clock_name=clock, on_run_closed=on_run_closed, log=log,
                       extra={"pilot": "model", "f_n": f_n, "k_n": k_n})
     t0 = time.perf_counter()
@@ -164,8 +208,14 @@ def headless_session(plan_arg: str, subject: str, recordings: str, *, clock: str
 
 def cmd_session(args) -> int:
     announce = None if args.no_announce else announcer(args.station, args.endpoint, args.zenoh_config)
+    zsession = getattr(announce, "session", None)
+    if args.platform == "zenoh" and zsession is None:
+        from .transport import open_session
+
+        zsession = open_session(args.endpoint, args.zenoh_config)
     session, wall = headless_session(args.plan, args.subject, args.recordings, clock=args.clock, f_n=args.f_n,
-                                     speed=args.speed, on_run_closed=announce)
+                                     speed=args.speed, on_run_closed=announce, platform=args.platform,
+                                     zenoh_session=zsession, station=args.station)
     print()
     print(session.summary())
     print(f"\nrecordings: {session.session_dir}")

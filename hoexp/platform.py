@@ -14,8 +14,52 @@ from .lti import DiscreteLTI, FractionalDelay, zoh_exact
 from .plan import Platform
 
 
+class PlatformDynamics:
+    """What the platform does to a (delayed) command: optional actuator dynamics, travel limits.
+
+    Parameters
+    ----------
+    config : hoexp.plan.Platform
+    dt_s : float
+        Period at which :meth:`apply` is called, s.
+    batch : int
+    """
+
+    def __init__(self, config: Platform, dt_s: float, batch: int = 1):
+        self.config = config
+        self.batch = batch
+        self._actuator = None
+        if config.actuator is not None:
+            w, z = config.actuator.omega_rad_s, config.actuator.zeta
+            a = np.array([[0.0, 1.0], [-w * w, -2 * z * w]])
+            b = np.array([[0.0], [w * w]])
+            ad, bd = zoh_exact(a, b, dt_s)
+            c = np.array([[1.0, 0.0], [0.0, 1.0], [-w * w, -2 * z * w]])
+            d = np.array([[0.0], [0.0], [w * w]])
+            self._actuator = DiscreteLTI(ad, bd, c, d, batch=batch)
+
+    def reset(self) -> None:
+        if self._actuator is not None:
+            self._actuator.reset()
+
+    def apply(self, command) -> np.ndarray:
+        """State (batch, 3) reached from `command` (batch, 3): yaw deg, rate deg/s, acc deg/s^2."""
+        state = np.array(command, float).reshape(self.batch, 3)
+        if self._actuator is not None:
+            # The actuator follows the commanded yaw; rate and acceleration are its own.
+            yaw = state[:, :1]
+            act = self._actuator
+            act.step(yaw)
+            state = act.state @ act.cd.T + yaw @ act.dd.T
+        c = self.config
+        for i, lim in enumerate((c.yaw_limit_deg, c.rate_limit_deg_s, c.acc_limit_deg_s2)):
+            if lim is not None:
+                state[:, i] = np.clip(state[:, i], -lim, lim)
+        return state
+
+
 class PlatformModel:
-    """Steppable platform stand-in for a batch of runs.
+    """Steppable platform stand-in for a batch of runs (fast clock, Monte Carlo, tests).
 
     Parameters
     ----------
@@ -36,35 +80,17 @@ class PlatformModel:
         self.batch = batch
         # The state reported at tick k+1 is the setpoint of time t_{k+1} - delay.
         self._delay = FractionalDelay(config.delay_s - dt_s, dt_s, (batch, 3))
-        self._actuator = None
-        if config.actuator is not None:
-            w, z = config.actuator.omega_rad_s, config.actuator.zeta
-            a = np.array([[0.0, 1.0], [-w * w, -2 * z * w]])
-            b = np.array([[0.0], [w * w]])
-            ad, bd = zoh_exact(a, b, dt_s)
-            c = np.array([[1.0, 0.0], [0.0, 1.0], [-w * w, -2 * z * w]])
-            d = np.array([[0.0], [0.0], [w * w]])
-            self._actuator = DiscreteLTI(ad, bd, c, d, batch=batch)
+        self.dynamics = PlatformDynamics(config, dt_s, batch)
+        self._actuator = self.dynamics._actuator
 
     def reset(self) -> None:
         self._delay.reset()
-        if self._actuator is not None:
-            self._actuator.reset()
+        self.dynamics.reset()
 
     def step(self, setpoint) -> np.ndarray:
         """Take setpoint (batch, 3) of tick k; return the reported state (batch, 3) for tick k+1."""
         delayed = self._delay.step(setpoint)
-        if self._actuator is not None:
-            # The actuator follows the delayed yaw command; rate and acceleration are its own.
-            command = delayed[:, :1]
-            self._actuator.step(command)
-            act = self._actuator
-            delayed = act.state @ act.cd.T + command @ act.dd.T
-        return self._limit(delayed)
-
-    def _limit(self, state: np.ndarray) -> np.ndarray:
-        c = self.config
-        for i, lim in enumerate((c.yaw_limit_deg, c.rate_limit_deg_s, c.acc_limit_deg_s2)):
-            if lim is not None:
-                state[:, i] = np.clip(state[:, i], -lim, lim)
-        return state
+        if self._actuator is None and self.config.yaw_limit_deg is None and self.config.rate_limit_deg_s is None \
+                and self.config.acc_limit_deg_s2 is None:
+            return delayed  # the common case: a pure delay
+        return self.dynamics.apply(delayed)

@@ -10,15 +10,17 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from . import __version__
-from .clock import FastClock, StopRun, run_ticks
+from .clock import FastClock, StopRun, run_ticks, warm_up
 from .plan import Plan
 from .recording import RunWriter
+from .recording.threaded import ThreadedWriter
 from .sample import TickSample
 from .tick import TrackingLoop
 
@@ -125,14 +127,23 @@ def execute_run(spec: RunSpec, path: Path, source, platform, *, clock=None, on_t
     """
     clock = clock or FastClock()
     loop = TrackingLoop(spec.plan, spec.condition)
+    realtime = not isinstance(clock, FastClock)
+    if realtime:
+        warm_up(loop, source, platform)
     source.reset(spec.seed)
     if hasattr(platform, "reset"):
         platform.reset()
     status, reason = "completed", ""
-    with RunWriter(path, spec.info(), tick_rate_hz=spec.plan.timing.tick_rate_hz,
-                   flush_interval_s=flush_interval_s) as writer:
+    raw = RunWriter(path, spec.info(), tick_rate_hz=spec.plan.timing.tick_rate_hz, flush_interval_s=flush_interval_s)
+    # Real time: encoding and writing go to a thread, and the GIL is handed over often.
+    writer = ThreadedWriter(raw) if realtime else raw
+    switch = sys.getswitchinterval()
+    if realtime:
+        sys.setswitchinterval(0.0005)
+    try:
         writer.write_event(0.0, "run_start", subject=spec.subject, condition=spec.condition, run_kind=spec.kind,
-                           index=spec.index, attempt=spec.attempt, seed=spec.seed, clock=getattr(clock, "name", ""))
+                           index=spec.index, attempt=spec.attempt, seed=spec.seed, clock=getattr(clock, "name", ""),
+                           scheduling=getattr(clock, "scheduling", "none"))
         sink = _RecordingSink(writer, on_tick)
         try:
             run_ticks(loop, source, platform, clock, sink)
@@ -142,16 +153,19 @@ def execute_run(spec: RunSpec, path: Path, source, platform, *, clock=None, on_t
         except KeyboardInterrupt:
             status, reason = "aborted", "interrupted by the operator (Ctrl-C)"
             writer.write_event(sink.ticks * loop.dt_s, "fault", level="WARNING", reason=reason)
-            _end(writer, sink, loop, status, reason)
+            _end(writer, sink, loop, status, reason, clock)
             raise
         if loop.nonfinite_stick_ticks:
             status = "invalid"
             reason = f"{loop.nonfinite_stick_ticks} ticks had a non-finite stick value (replaced by 0)"
             writer.write_event(sink.ticks * loop.dt_s, "fault", level="ERROR", reason=reason)
-        _end(writer, sink, loop, status, reason)
+        _end(writer, sink, loop, status, reason, clock)
+    finally:
+        sys.setswitchinterval(switch)
+        writer.close()
     return RunResult(Path(path), spec.run_id, sink.rms_e, sink.ticks, status, reason)
 
 
-def _end(writer, sink, loop, status, reason) -> None:
+def _end(writer, sink, loop, status, reason, clock) -> None:
     writer.write_event(sink.ticks * loop.dt_s, "run_end", status=status, reason=reason, ticks=sink.ticks,
-                       window_ticks=sink.n_window, rms_e_deg=sink.rms_e)
+                       window_ticks=sink.n_window, rms_e_deg=sink.rms_e, overruns=getattr(clock, "overruns", 0))

@@ -1,0 +1,51 @@
+"""Writing off the tick: a :class:`RunWriter` fed through a queue by a writer thread.
+
+The real-time loop hands each sample to :meth:`ThreadedWriter.write_tick`, which only
+appends to a queue; a thread encodes and writes in order (ticks and events alike), so MCAP
+encoding, compression and flushing never run on the 100 Hz tick.
+"""
+
+from __future__ import annotations
+
+import queue
+import threading
+
+from .writer import RunWriter
+
+_CLOSE = object()
+
+
+class ThreadedWriter:
+    """Same ``write_tick`` / ``write_event`` / ``close`` as RunWriter, done on a thread."""
+
+    def __init__(self, writer: RunWriter):
+        self.writer = writer
+        self._q: queue.SimpleQueue = queue.SimpleQueue()
+        self.error: BaseException | None = None
+        self._thread = threading.Thread(target=self._drain, name="mcap-writer", daemon=True)
+        self._thread.start()
+
+    def _drain(self) -> None:
+        while True:
+            item = self._q.get()
+            if item is _CLOSE:
+                return
+            method, args, kwargs = item
+            try:
+                getattr(self.writer, method)(*args, **kwargs)
+            except BaseException as exc:  # keep draining; the error is raised at close
+                self.error = self.error or exc
+
+    def write_tick(self, sample) -> None:
+        self._q.put(("write_tick", (sample,), {}))
+
+    def write_event(self, t_s: float, kind: str, **kwargs) -> None:
+        self._q.put(("write_event", (t_s, kind), kwargs))
+
+    def close(self) -> None:
+        """Write everything queued, then close the file; re-raise a write error."""
+        self._q.put(_CLOSE)
+        self._thread.join()
+        self.writer.close()
+        if self.error is not None:
+            raise self.error
