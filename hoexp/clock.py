@@ -27,8 +27,13 @@ class FastClock:
     """No waiting: ticks run back to back (CI, demos, Monte Carlo). Lateness is zero."""
 
     name = "fast"
+    scheduling = "none (fast clock)"
+    overruns = 0
 
     def start(self) -> None:
+        pass
+
+    def stop(self) -> None:
         pass
 
     def wait(self, k: int) -> float:
@@ -68,6 +73,13 @@ def run_ticks(loop: TrackingLoop, source, platform: Platform, clock, sink: Calla
     # A link to a platform process hands over the newest state at the start of each tick.
     latest = getattr(platform, "latest_state", None)
     clock.start()
+    try:
+        return _ticks(loop, source, platform, clock, sink, n, latest)
+    finally:
+        clock.stop()
+
+
+def _ticks(loop, source, platform, clock, sink, n, latest) -> int:
     perf = time.perf_counter
     for k in range(n):
         lateness = clock.wait(k)

@@ -82,9 +82,11 @@ class RunResult:
 class _RecordingSink:
     """Turns the batch-of-one samples into scalars, writes them, accumulates e^2 in the window."""
 
-    def __init__(self, writer: RunWriter, on_tick=None):
+    def __init__(self, writer: RunWriter, on_tick=None, period_s: float = float("inf")):
         self.writer = writer
         self.on_tick = on_tick
+        self.period_s = period_s
+        self.overruns = 0
         self.sum_e2 = 0.0
         self.n_window = 0
         self.ticks = 0
@@ -94,6 +96,9 @@ class _RecordingSink:
         s = TickSample._make([v.item(0) if type(v) is ndarray else v for v in sample])
         self.writer.write_tick(s)
         self.ticks += 1
+        if s.tick_lateness > self.period_s:  # the tick started after its successor's deadline
+            self.overruns += 1
+            self.writer.write_event(s.t, "overrun", level="WARNING", k=s.k, lateness_ms=s.tick_lateness * 1e3)
         if s.in_window:
             self.sum_e2 += s.e * s.e
             self.n_window += 1
@@ -142,9 +147,8 @@ def execute_run(spec: RunSpec, path: Path, source, platform, *, clock=None, on_t
         sys.setswitchinterval(0.0005)
     try:
         writer.write_event(0.0, "run_start", subject=spec.subject, condition=spec.condition, run_kind=spec.kind,
-                           index=spec.index, attempt=spec.attempt, seed=spec.seed, clock=getattr(clock, "name", ""),
-                           scheduling=getattr(clock, "scheduling", "none"))
-        sink = _RecordingSink(writer, on_tick)
+                           index=spec.index, attempt=spec.attempt, seed=spec.seed, clock=getattr(clock, "name", ""))
+        sink = _RecordingSink(writer, on_tick, period_s=getattr(clock, "period_s", float("inf")))
         try:
             run_ticks(loop, source, platform, clock, sink)
         except StopRun as stop:
@@ -168,4 +172,5 @@ def execute_run(spec: RunSpec, path: Path, source, platform, *, clock=None, on_t
 
 def _end(writer, sink, loop, status, reason, clock) -> None:
     writer.write_event(sink.ticks * loop.dt_s, "run_end", status=status, reason=reason, ticks=sink.ticks,
-                       window_ticks=sink.n_window, rms_e_deg=sink.rms_e, overruns=getattr(clock, "overruns", 0))
+                       window_ticks=sink.n_window, rms_e_deg=sink.rms_e, overruns=sink.overruns,
+                       scheduling=getattr(clock, "scheduling", ""))
