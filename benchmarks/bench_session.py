@@ -46,9 +46,10 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
         session, wall = headless_session(args.plan, args.subject, tmp, log=lambda s: None)
-        ticks = sum(r.ticks for runs in session.results.values() for r in runs)
+        progress, _ = session.progress()
+    runs = sum(len(p.training_rms) + len(p.measurement_rms) for p in progress)
+    ticks = runs * plan.timing.n_ticks
     simulated = ticks * plan.timing.dt_s
-    runs = sum(len(v) for v in session.results.values())
     print(f"plan {plan.name}, subject {args.subject}: {runs} runs, {ticks} ticks = {simulated:.1f} s simulated")
     print(f"session wall time {wall:.2f} s -> {simulated / wall:.0f}x real time")
     print(f"per tick: {tick_us:.1f} us without recording, {wall / ticks * 1e6:.1f} us with recording")

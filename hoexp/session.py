@@ -51,10 +51,22 @@ class SlotState:
     index: int
     attempts: list[Path] = field(default_factory=list)
     result: RunResult | None = None
-    """The completed run of this slot, if any."""
+    """The completed run of this slot (its latest completed attempt), if any."""
 
 
 _ATTEMPT = re.compile(r"^(training|measurement)-(\d{2,})(?:-a(\d+))?\.mcap$")
+_STATUS_CACHE: dict[tuple, tuple] = {}
+
+
+def _file_status(path: Path):
+    """(run, run_end event) of a recording, cached by path, size and mtime."""
+    st = path.stat()
+    key = (str(path), st.st_size, st.st_mtime_ns)
+    if key not in _STATUS_CACHE:
+        run = read_run(path)
+        end = next((e for e in reversed(run.events) if e.get("kind") == "run_end"), None)
+        _STATUS_CACHE[key] = (run.recovered, run.complete, run.metadata.get("run_id", path.stem), end)
+    return _STATUS_CACHE[key]
 
 
 def scan_condition(folder: Path, log=None) -> dict[tuple[str, int], SlotState]:
@@ -62,31 +74,93 @@ def scan_condition(folder: Path, log=None) -> dict[tuple[str, int], SlotState]:
     slots: dict[tuple[str, int], SlotState] = {}
     if not folder.is_dir():
         return slots
-    for path in sorted(folder.iterdir()):
+    attempts = []
+    for path in folder.iterdir():
         m = _ATTEMPT.match(path.name)
-        if not m:
-            continue
-        key = (m.group(1), int(m.group(2)))
-        slot = slots.setdefault(key, SlotState(*key))
+        if m:
+            attempts.append((m.group(1), int(m.group(2)), int(m.group(3) or 1), path))
+    for kind, index, _attempt, path in sorted(attempts):
+        slot = slots.setdefault((kind, index), SlotState(kind, index))
         slot.attempts.append(path)
         try:
-            run = read_run(path)
+            recovered, complete, run_id, end = _file_status(path)
         except RecordingError as exc:
             if log:
                 log(f"  ! {path.name}: unreadable ({exc}); kept, slot will be repeated")
             continue
-        end = next((e for e in reversed(run.events) if e.get("kind") == "run_end"), None)
-        if run.recovered:
+        if recovered:
             dst = path.with_name(path.stem + ".recovered.mcap")
             if not dst.exists():
                 report = recover(path, dst)
                 if log:
                     log(f"  ! {path.name} was interrupted; recovered to {dst.name} ({report})")
             continue
-        if end and end.get("status") == "completed" and run.complete:
-            slot.result = RunResult(path, run.metadata.get("run_id", path.stem), float(end.get("rms_e_deg", math.nan)),
-                                    int(end.get("ticks", 0)), "completed")
+        if end and end.get("status") == "completed" and complete:
+            slot.result = RunResult(path, run_id, float(end.get("rms_e_deg", math.nan)), int(end.get("ticks", 0)),
+                                    "completed")
     return slots
+
+
+@dataclass(frozen=True)
+class NextRun:
+    """The next run of a session, as decided from what is recorded."""
+
+    condition: str
+    kind: str
+    index: int
+    attempt: int
+    why: str
+
+    @property
+    def run_id(self) -> str:
+        base = f"{self.kind}-{self.index:02d}"
+        return base if self.attempt == 1 else f"{base}-a{self.attempt}"
+
+
+@dataclass
+class ConditionProgress:
+    condition: str
+    training_rms: list[float]
+    measurement_rms: list[float]
+    training_done: bool
+    decision: str
+
+
+def session_progress(plan: Plan, subject: str, recordings: Path, log=None) -> tuple[list[ConditionProgress], NextRun | None]:
+    """Progress of every condition in the subject's order and the next run (None: all done).
+
+    Everything is decided from the files: a session can be resumed, driven run by run by the
+    operator console, or run straight through, with the same result.
+    """
+    rule = plan.training
+    progress, nxt = [], None
+    for condition in plan.condition_order(subject):
+        slots = scan_condition(run_folder(recordings, plan.name, subject, condition), log)
+        rms: list[float] = []
+        done, why = (True, "no training in this plan") if rule.max_runs == 0 else training_done(rms, rule)
+        while not done:
+            slot = slots.get(("training", len(rms) + 1))
+            if slot is None or slot.result is None:
+                break
+            rms.append(slot.result.rms_e_deg)
+            done, why = training_done(rms, rule)
+        meas = []
+        for index in range(1, rule.measurement_runs + 1):
+            slot = slots.get(("measurement", index))
+            if not done or slot is None or slot.result is None:
+                break
+            meas.append(slot.result.rms_e_deg)
+        progress.append(ConditionProgress(condition, rms, meas, done, why))
+        if nxt is None:
+            if not done:
+                slot = slots.get(("training", len(rms) + 1))
+                nxt = NextRun(condition, "training", len(rms) + 1, len(slot.attempts) + 1 if slot else 1,
+                              f"training run {len(rms) + 1} (at most {rule.max_runs}): {why}")
+            elif len(meas) < rule.measurement_runs:
+                slot = slots.get(("measurement", len(meas) + 1))
+                nxt = NextRun(condition, "measurement", len(meas) + 1, len(slot.attempts) + 1 if slot else 1,
+                              f"measurement run {len(meas) + 1} of {rule.measurement_runs} (training: {why})")
+    return progress, nxt
 
 
 class Session:
@@ -124,7 +198,6 @@ class Session:
         self.on_run_closed = on_run_closed
         self.log = log
         self.extra = extra or {}
-        self.results: dict[str, list[RunResult]] = {c: [] for c in self.order}
         self.session_dir = run_folder(self.recordings, plan.name, subject, self.order[0]).parent
 
     # -- bookkeeping --------------------------------------------------------------------
@@ -138,66 +211,65 @@ class Session:
         return RunSpec(self.plan, self.plan_yaml, self.plan_sha256, self.subject, condition, kind, index,
                        attempt, clock=self.clock_name, extra=self.extra)
 
-    def _do_slot(self, condition: str, slot: SlotState) -> RunResult:
-        if slot.result is not None:
-            self.log(f"  {condition} {slot.result.run_id:<16} RMS e = {slot.result.rms_e_deg:6.3f} deg  (recorded earlier)")
-            return slot.result
-        while True:
-            attempt = len(slot.attempts) + 1
-            spec = self._spec(condition, slot.kind, slot.index, attempt)
-            path = run_folder(self.recordings, self.plan.name, self.subject, condition) / f"{spec.run_id}.mcap"
-            self._journal("run_start", condition=condition, run_id=spec.run_id, path=str(path))
-            result = execute_run(spec, path, self.make_source(condition), self.make_platform(condition),
-                                 clock=self.make_clock())
-            slot.attempts.append(path)
-            self._journal("run_end", condition=condition, run_id=spec.run_id, status=result.status,
-                          reason=result.reason, rms_e_deg=result.rms_e_deg)
-            if self.on_run_closed is not None:
-                self.on_run_closed(result, spec)
-            note = "" if result.status == "completed" else f"  [{result.status}: {result.reason}]"
-            self.log(f"  {condition} {spec.run_id:<16} RMS e = {result.rms_e_deg:6.3f} deg{note}")
-            if result.status == "completed":
-                slot.result = result
-                return result
-            if attempt >= 3:
-                raise HoexpError(f"{condition} {slot.kind}-{slot.index:02d}: three attempts failed "
-                                 f"(last: {result.reason}); stopping the session")
+    def execute(self, nxt: NextRun) -> RunResult:
+        """Record one run (the one `session_progress` chose, or a repeat the operator asked for)."""
+        spec = self._spec(nxt.condition, nxt.kind, nxt.index, nxt.attempt)
+        path = run_folder(self.recordings, self.plan.name, self.subject, nxt.condition) / f"{spec.run_id}.mcap"
+        self._journal("run_start", condition=nxt.condition, run_id=spec.run_id, path=str(path), why=nxt.why)
+        result = execute_run(spec, path, self.make_source(nxt.condition), self.make_platform(nxt.condition),
+                             clock=self.make_clock())
+        self._journal("run_end", condition=nxt.condition, run_id=spec.run_id, status=result.status,
+                      reason=result.reason, rms_e_deg=result.rms_e_deg)
+        if self.on_run_closed is not None:
+            self.on_run_closed(result, spec)
+        note = "" if result.status == "completed" else f"  [{result.status}: {result.reason}]"
+        self.log(f"  {nxt.condition} {spec.run_id:<16} RMS e = {result.rms_e_deg:6.3f} deg{note}")
+        return result
 
-    def run(self) -> dict[str, list[RunResult]]:
-        """Run every condition in the subject's order; return the completed runs per condition."""
-        rule = self.plan.training
+    def progress(self):
+        return session_progress(self.plan, self.subject, self.recordings, self.log)
+
+    def run(self) -> list[ConditionProgress]:
+        """Run (or resume) every remaining run in the subject's order; return the progress."""
         self.log(f"session {self.plan.name} subject {self.subject}: order {' '.join(self.order)}")
         self._journal("session_start", order=self.order, clock=self.clock_name)
-        for condition in self.order:
-            folder = run_folder(self.recordings, self.plan.name, self.subject, condition)
-            slots = scan_condition(folder, self.log)
-            rms: list[float] = []
-            index = 0
-            done, why = training_done(rms, rule) if rule.max_runs else (True, "no training in this plan")
-            while not done:
-                index += 1
-                slot = slots.get(("training", index)) or SlotState("training", index)
-                result = self._do_slot(condition, slot)
-                self.results[condition].append(result)
-                rms.append(result.rms_e_deg)
-                done, why = training_done(rms, rule)
-            self.log(f"  {condition} training done after {len(rms)} run(s): {why}")
-            self._journal("training_decision", condition=condition, runs=len(rms), reason=why, rms_e_deg=rms)
-            for index in range(1, rule.measurement_runs + 1):
-                slot = slots.get(("measurement", index)) or SlotState("measurement", index)
-                self.results[condition].append(self._do_slot(condition, slot))
+        failures: dict[str, int] = {}
+        decided: set[str] = set()
+        for p in self.progress()[0]:
+            done = [f"training-{i:02d}" for i in range(1, len(p.training_rms) + 1)] + \
+                   [f"measurement-{i:02d}" for i in range(1, len(p.measurement_rms) + 1)]
+            if done:
+                self.log(f"  {p.condition} recorded earlier: {', '.join(done)}")
+        while True:
+            progress, nxt = self.progress()
+            for p in progress:
+                if p.training_done and p.condition not in decided:
+                    decided.add(p.condition)
+                    if nxt is None or nxt.condition == p.condition or p.measurement_rms:
+                        self._journal("training_decision", condition=p.condition, runs=len(p.training_rms),
+                                      reason=p.decision, rms_e_deg=p.training_rms)
+            if nxt is None:
+                break
+            for p in progress:
+                if p.condition == nxt.condition and nxt.kind == "measurement" and nxt.index == 1 and nxt.attempt == 1:
+                    self.log(f"  {p.condition} training done after {len(p.training_rms)} run(s): {p.decision}")
+            result = self.execute(nxt)
+            if result.status != "completed":
+                failures[nxt.run_id] = failures.get(nxt.run_id, 0) + 1
+                if nxt.attempt >= 3:
+                    raise HoexpError(f"{nxt.condition} {nxt.kind}-{nxt.index:02d}: three attempts failed "
+                                     f"(last: {result.reason}); stopping the session")
         self._journal("session_end")
-        return self.results
+        self.final_progress = progress
+        return progress
 
     def summary(self) -> str:
         """A table per condition: training runs, last training RMS, mean measurement RMS."""
+        progress, _ = self.progress()
         lines = [f"{'condition':<10}{'training':>9}{'last train RMS':>16}{'measurement':>13}{'mean RMS e':>12}  folder"]
-        for c in self.order:
-            runs = self.results[c]
-            train = [r for r in runs if r.run_id.startswith("training")]
-            meas = [r for r in runs if r.run_id.startswith("measurement")]
-            last = f"{train[-1].rms_e_deg:.3f}" if train else "-"
-            mean = f"{sum(r.rms_e_deg for r in meas) / len(meas):.3f}" if meas else "-"
-            folder = run_folder(self.recordings, self.plan.name, self.subject, c)
-            lines.append(f"{c:<10}{len(train):>9}{last:>16}{len(meas):>13}{mean:>12}  {folder}")
+        for p in progress:
+            last = f"{p.training_rms[-1]:.3f}" if p.training_rms else "-"
+            mean = f"{sum(p.measurement_rms) / len(p.measurement_rms):.3f}" if p.measurement_rms else "-"
+            folder = run_folder(self.recordings, self.plan.name, self.subject, p.condition)
+            lines.append(f"{p.condition:<10}{len(p.training_rms):>9}{last:>16}{len(p.measurement_rms):>13}{mean:>12}  {folder}")
         return "\n".join(lines)

@@ -14,6 +14,7 @@ import csv
 import hashlib
 import json
 import math
+import re
 from collections import defaultdict
 from pathlib import Path
 
@@ -25,6 +26,7 @@ from ..plan import Plan, parse_plan
 from .grid import ArxGrid
 from .identification import Identification, identify
 
+_RUN_ID = re.compile(r"^(training|measurement)-(\d+)(?:-a(\d+))?$")
 C_SWEEP = np.round(np.arange(0.0, 60.0 + 1e-9, 0.1), 10)
 """The dense c sweep stored with every result (figures; the exact critical c is separate)."""
 
@@ -140,6 +142,7 @@ def measurement_runs(paths) -> tuple[list[Path], list[tuple[Path, str]]]:
     from ..recording import expand_paths, read_run
 
     keep, skipped = [], []
+    latest: dict[tuple, tuple[int, Path]] = {}
     for p in expand_paths(paths):
         if p.name.endswith(".recovered.mcap"):
             skipped.append((p, "recovered copy of an interrupted run"))
@@ -155,7 +158,18 @@ def measurement_runs(paths) -> tuple[list[Path], list[tuple[Path, str]]]:
         elif not run.complete or end.get("status") != "completed":
             skipped.append((p, f"not a completed run (status {end.get('status', 'unknown')})"))
         else:
-            keep.append(p)
+            # A slot recorded again (the operator repeated it) counts once: its latest attempt.
+            m = _RUN_ID.match(str(run.metadata.get("run_id", "")))
+            slot = (run.metadata.get("subject"), run.metadata.get("condition"),
+                    m.group(1) if m else str(p), int(m.group(2)) if m else 0)
+            attempt = int(m.group(3) or 1) if m else 1
+            if slot in latest:
+                older = latest[slot] if latest[slot][0] < attempt else (attempt, p)
+                skipped.append((older[1], "superseded by a later attempt at the same run"))
+                if latest[slot][0] > attempt:
+                    continue
+            latest[slot] = (attempt, p)
+    keep = sorted(p for _, p in latest.values())
     return keep, skipped
 
 
