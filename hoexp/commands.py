@@ -7,6 +7,7 @@ from pathlib import Path
 
 from .errors import HoexpError
 from .plan import load_plan, plan_sha256, resolve_plan_path
+from .station_commands import cmd_console, cmd_run  # noqa: F401  (dispatched by name)
 
 
 def add_more_commands(sub) -> None:
@@ -19,6 +20,10 @@ def add_more_commands(sub) -> None:
                    help="ARX order grid, e.g. 'n_a=1-7,n_be=1-8,n_ke=0-12,n_bx=0-5,n_kx=0-9' (default: the plan's)")
     p.add_argument("--c", default=None, help="c values for the tables, e.g. 1,3,5,10 (default: the plan's)")
     p.add_argument("--no-progress", action="store_true")
+
+    from .station_commands import add_station_commands
+
+    add_station_commands(sub, _zenoh_args)
 
     p = sub.add_parser("platform", help="the motion-platform stand-in process (30 ms delay) on zenoh")
     p.add_argument("plan", help="plan whose platform section to apply (delay, actuator, limits)")
@@ -191,7 +196,6 @@ def headless_session(plan_arg: str, subject: str, recordings: str, *, clock: str
         def make_platform(c):
             if plan.conditions[c].motion.gain > 0:
                 link.require_alive()
-            link.reset()
             return link
     else:
         def make_platform(c):

@@ -153,7 +153,10 @@ class PlatformLink:
                              f"{key(self.station, 'platform', 'alive')}); start it with `hoexp platform PLAN` "
                              "before a run with motion")
 
-    def reset(self) -> None:
+    def reset(self, monitor: bool = True) -> None:
+        """Start a run. With `monitor` (runs with motion) a silent or vanished platform is a fault;
+        without it (no motion) the setpoints, all neutral, are sent but the platform is not needed."""
+        self.monitor = monitor
         self.k = 0
         self.fault: str | None = None
         self._ramp_from = None
@@ -175,7 +178,7 @@ class PlatformLink:
     def step(self, setpoint) -> np.ndarray:
         """Publish the setpoint of this tick; return the newest reported state (1, 3)."""
         setpoint = np.asarray(setpoint, float).reshape(1, 3)
-        if self.fault is None and self.k > 0:
+        if self.monitor and self.fault is None and self.k > 0:
             self.fault = self._check()
             if self.fault is not None:
                 self._ramp_from = self.last_sent.copy()

@@ -137,7 +137,10 @@ def execute_run(spec: RunSpec, path: Path, source, platform, *, clock=None, on_t
         warm_up(loop, source, platform)
     source.reset(spec.seed)
     if hasattr(platform, "reset"):
-        platform.reset()
+        if hasattr(platform, "monitor"):  # a platform link: watch the platform only when there is motion
+            platform.reset(monitor=spec.plan.conditions[spec.condition].motion.gain > 0)
+        else:
+            platform.reset()
     status, reason = "completed", ""
     raw = RunWriter(path, spec.info(), tick_rate_hz=spec.plan.timing.tick_rate_hz, flush_interval_s=flush_interval_s)
     # Real time: encoding and writing go to a thread, and the GIL is handed over often.

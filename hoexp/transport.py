@@ -1,8 +1,10 @@
 """Zenoh sessions and key expressions of a hoexp station (the one place they are defined).
 
-Defaults are loopback-only: peer mode, multicast and gossip scouting off, and one endpoint
-``tcp/127.0.0.1:7447``. The first process of a station listens on it; the others connect to
-it (a process that cannot bind the port falls back to connecting). A zenoh config file
+Defaults are loopback-only: multicast and gossip scouting off, and one endpoint
+``tcp/127.0.0.1:7447``. The first process of a station opens it in router mode (it listens
+there and routes between the others); every later process cannot bind the port and connects
+to it in client mode. Peers connected to a common peer do not route for each other, hence
+the router; in a deployment (docker/) a standalone zenoh router plays that part. A zenoh config file
 (``--zenoh-config`` / ``HOEXP_ZENOH_CONFIG``) replaces these defaults, for example to point
 every process at a router that spans machines (see docs/zenoh.md for access control).
 
@@ -44,11 +46,11 @@ def key(station: str, *parts: str) -> str:
     return "/".join(("hoexp", station) + parts)
 
 
-def _config(listen: list[str], connect: list[str]):
+def _config(mode: str, listen: list[str], connect: list[str]):
     import zenoh
 
     c = zenoh.Config()
-    c.insert_json5("mode", '"peer"')
+    c.insert_json5("mode", json.dumps(mode))
     c.insert_json5("scouting/multicast/enabled", "false")
     c.insert_json5("scouting/gossip/enabled", "false")
     c.insert_json5("listen/endpoints", json.dumps(listen))
@@ -71,11 +73,11 @@ def open_session(endpoint: str | None = None, config_file: str | None = None):
         raise HoexpError(f"zenoh endpoint {endpoint!r} is not on loopback; to reach other machines use a "
                          "zenoh config file (--zenoh-config) that also sets access control (docs/zenoh.md)")
     try:
-        return zenoh.open(_config([endpoint], [endpoint]))
+        return zenoh.open(_config("router", [endpoint], []))
     except Exception:
-        pass  # another process of the station listens there already: connect to it
+        pass  # another process of the station is the router already: connect to it
     try:
-        return zenoh.open(_config([], [endpoint]))
+        return zenoh.open(_config("client", [], [endpoint]))
     except Exception as exc:
         raise HoexpError(f"cannot open a zenoh session on {endpoint} ({exc})") from None
 

@@ -1,0 +1,109 @@
+"""``hoexp run`` (the loop process, one run) and ``hoexp console`` (the operator console)."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+from .errors import HoexpError
+
+
+def add_station_commands(sub, zenoh_args) -> None:
+    p = sub.add_parser("run", help="the loop process: record one run of a session in real time")
+    p.add_argument("plan")
+    p.add_argument("--subject", required=True)
+    p.add_argument("--condition", required=True)
+    p.add_argument("--kind", choices=["training", "measurement"], required=True)
+    p.add_argument("--index", type=int, required=True)
+    p.add_argument("--attempt", type=int, default=1)
+    p.add_argument("--recordings", default="recordings")
+    _loop_options(p)
+    zenoh_args(p)
+
+    p = sub.add_parser("console", help="the operator console (Textual UI; --auto: the whole session unattended)")
+    p.add_argument("plan")
+    p.add_argument("--subject", default=None, help="subject id (the UI asks if omitted; --auto: the plan's first)")
+    p.add_argument("--recordings", default="recordings")
+    p.add_argument("--auto", action="store_true", help="run the whole session with the simulated pilot, no UI")
+    _loop_options(p, pilot_default=None)
+    zenoh_args(p)
+
+
+def _loop_options(p, pilot_default="model") -> None:
+    p.add_argument("--pilot", choices=["model", "joystick", "keyboard", "mouse"], default=pilot_default,
+                   help="who flies (default: model; the console without --auto defaults to joystick)")
+    p.add_argument("--clock", choices=["realtime", "fast"], default="realtime")
+    p.add_argument("--speed", type=float, default=1.0, help="real-time schedule speed-up (demos, tests)")
+    p.add_argument("--platform", choices=["zenoh", "model"], default="zenoh")
+    p.add_argument("--display", action="store_true", help="show the PFD in a window")
+    p.add_argument("--f-n", type=float, default=None, help="simulated pilot's F_n (default: the plan's)")
+    p.add_argument("--joystick", type=int, default=0, help="joystick device index")
+    p.add_argument("--axis", type=int, default=0, help="joystick axis (the roll axis of the sidestick)")
+    p.add_argument("--invert", action="store_true")
+
+
+def _opts(args):
+    from .station import StationOptions
+
+    return StationOptions(clock=args.clock, speed=args.speed, platform=args.platform, pilot=args.pilot or "model",
+                          display=args.display, station=args.station, f_n=args.f_n, joystick_index=args.joystick,
+                          joystick_axis=args.axis, invert=args.invert)
+
+
+def cmd_run(args) -> int:
+    from .commands import _load
+    from .session import NextRun
+    from .station import EXIT_STATUS, run_one
+    from .transport import open_session
+
+    path, plan, text, sha = _load(args.plan)
+    if args.condition not in plan.conditions:
+        raise HoexpError(f"--condition {args.condition!r} is not in the plan (allowed: {', '.join(plan.conditions)})")
+    if args.index < 1 or args.attempt < 1:
+        raise HoexpError("--index and --attempt start at 1")
+    plan.condition_order(args.subject)  # validates the subject
+    zsession = open_session(args.endpoint, args.zenoh_config)
+    nxt = NextRun(args.condition, args.kind, args.index, args.attempt, "started by hand or by the console")
+    try:
+        out = run_one(path, plan, text, sha, args.subject, nxt, Path(args.recordings), _opts(args), zsession)
+    finally:
+        zsession.close()
+    print(json.dumps(out), flush=True)
+    return EXIT_STATUS.get(out["status"], 1)
+
+
+def cmd_console(args) -> int:
+    from .commands import _load
+    from .console import ConsoleController
+    from .transport import endpoint_default
+
+    path, plan, _, _ = _load(args.plan)
+    subject = args.subject or (plan.design.subjects[0] if args.auto else None)
+    loop_args = ["--clock", args.clock, "--speed", str(args.speed), "--platform", args.platform,
+                 "--pilot", args.pilot or ("model" if args.auto else "joystick"),
+                 "--joystick", str(args.joystick), "--axis", str(args.axis)]
+    if args.invert:
+        loop_args.append("--invert")
+    if args.display:
+        loop_args.append("--display")
+    if args.f_n is not None:
+        loop_args += ["--f-n", str(args.f_n)]
+    endpoint = args.endpoint or endpoint_default()
+    if not args.auto:
+        from .console_tui import run_tui
+
+        return run_tui(path, plan, subject, Path(args.recordings), endpoint, args.station, loop_args)
+    ctl = ConsoleController(path, plan, subject, Path(args.recordings), endpoint=endpoint, station=args.station,
+                            loop_args=loop_args)
+    try:
+        print(f"console --auto: {plan.name} subject {subject}, order {' '.join(ctl.order)}", flush=True)
+        progress = ctl.run_auto()
+    finally:
+        ctl.close()
+    for p in progress:
+        mean = sum(p.measurement_rms) / len(p.measurement_rms) if p.measurement_rms else math.nan
+        print(f"  {p.condition}: {len(p.training_rms)} training, {len(p.measurement_rms)} measurement, "
+              f"mean RMS e {mean:.3f} deg; {p.decision}")
+    print(f"recordings: {ctl.session_dir}")
+    return 0
