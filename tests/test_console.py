@@ -1,0 +1,72 @@
+"""The operator console: --auto end to end with real processes, and the Textual UI driven by keys."""
+
+import asyncio
+import json
+import socket
+import subprocess
+import sys
+import time
+
+import pytest
+
+from hoexp.console_tui import ConsoleApp
+from hoexp.plan import load_plan
+from hoexp.recording import read_run
+
+from conftest import PLANS
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.mark.slow
+def test_console_auto_runs_the_smoke_plan_in_real_time(tmp_path):
+    endpoint = f"tcp/127.0.0.1:{_free_port()}"
+    proc = subprocess.run([sys.executable, "-m", "hoexp", "console", str(PLANS / "smoke.yaml"), "--auto",
+                           "--recordings", str(tmp_path), "--endpoint", endpoint],
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert proc.stdout.count("[completed]") == 6
+    files = sorted((tmp_path / "smoke" / "1").rglob("*.mcap"))
+    assert len(files) == 6
+    c3 = read_run(tmp_path / "smoke/1/C3/measurement-02.mcap")
+    assert c3.complete and c3.metadata["clock"] == "realtime"
+    end = [e for e in c3.events if e["kind"] == "run_end"][0]
+    assert end["status"] == "completed" and end["overruns"] < 5
+    s = c3.signals
+    assert abs(s["platform_yaw"]).max() > 0.5  # motion went through the platform process
+    log = [json.loads(line) for line in (tmp_path / "smoke/1/session.log.jsonl").read_text().splitlines()]
+    events = [e["event"] for e in log]
+    assert events.count("operator_start") == 6 and "operator_start_platform" in events
+
+
+def test_tui_starts_and_records_a_run_by_key(tmp_path):
+    plan_path = PLANS / "smoke.yaml"
+    app = ConsoleApp(plan_path, load_plan(plan_path), "2", tmp_path, f"tcp/127.0.0.1:{_free_port()}", "lab",
+                     ["--clock", "fast", "--platform", "model", "--pilot", "model"], start_platform=False)
+
+    async def drive():
+        async with app.run_test() as pilot:
+            await pilot.pause()
+            assert app.next_run.run_id == "training-01" and app.next_run.condition == "C3"
+            await pilot.press("s")
+            deadline = time.monotonic() + 60
+            while app.ctl.last is None and time.monotonic() < deadline:
+                await pilot.pause(0.2)
+            await pilot.pause(0.5)
+            assert app.ctl.last["status"] == "completed"
+            assert app.next_run.run_id == "measurement-01"
+            await pilot.press("r")  # repeat the last run as its second attempt
+            deadline = time.monotonic() + 60
+            while (app.ctl.running or app.ctl.last["run_id"] != "training-01-a2") and time.monotonic() < deadline:
+                await pilot.pause(0.2)
+            await pilot.press("q")
+
+    asyncio.run(drive())
+    assert (tmp_path / "smoke/2/C3/training-01.mcap").is_file()
+    assert (tmp_path / "smoke/2/C3/training-01-a2.mcap").is_file()
+    events = [json.loads(line)["event"] for line in (tmp_path / "smoke/2/session.log.jsonl").read_text().splitlines()]
+    assert events[:2] == ["operator_start", "run_end"] and "operator_repeat" in events
