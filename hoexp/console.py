@@ -154,7 +154,13 @@ class ConsoleController:
                 break
             self.log(f"  next: {nxt.condition} {nxt.run_id} ({nxt.why})")
             self.start_run(nxt)
-            res = self.wait_run()
+            try:
+                res = self.wait_run()
+            except HoexpError as exc:  # the loop process died (killed, crashed): its file is recovered next
+                self.log(f"  ! {exc}")
+                if nxt.attempt >= 3:
+                    raise
+                continue
             self.log(f"  {res['condition']} {res['run_id']:<16} RMS e = {res['rms_e_deg']:6.3f} deg  [{res['status']}]"
                      + (f" {res['reason']}" if res.get("reason") else ""))
             if res["status"] != "completed" and nxt.attempt >= 3:

@@ -120,6 +120,9 @@ class PlatformLink:
         self.session, self.station, self.dt_s = session, station, dt_s
         self.silence_timeout_s, self.ramp_s = silence_timeout_s, ramp_s
         self._latest = (0.0, -1.0, np.zeros((1, 3)))  # (arrival time, k applied, state)
+        self.round_trips: list[float] | None = None
+        """Set to a list to collect setpoint -> state round trips, s (the platform delay included)."""
+        self._sent_at: dict[int, float] = {}
         self._token_alive = False
         self._pub = _fast_publisher(session, key(station, "motion", "setpoint"))
         self._sub = session.declare_subscriber(key(station, "platform", "state"), self._on_state)
@@ -129,8 +132,13 @@ class PlatformLink:
 
     # -- callbacks (zenoh threads): single assignments only, read by the tick -------------
     def _on_state(self, sample) -> None:
-        k, _t, yaw, rate, acc = MOTION.unpack(sample.payload.to_bytes())
-        self._latest = (time.perf_counter(), k, np.array([[yaw, rate, acc]]))
+        k, t_applied, yaw, rate, acc = MOTION.unpack(sample.payload.to_bytes())
+        now = time.perf_counter()
+        self._latest = (now, k, np.array([[yaw, rate, acc]]))
+        if self.round_trips is not None and not math.isnan(t_applied):
+            sent = self._sent_at.pop(int(k), None)
+            if sent is not None:
+                self.round_trips.append(now - sent)
 
     def _on_token(self, sample) -> None:
         import zenoh
@@ -185,6 +193,8 @@ class PlatformLink:
         if self.fault is not None:
             setpoint = self._ramp()
         self.last_sent = setpoint
+        if self.round_trips is not None:
+            self._sent_at[self.k] = time.perf_counter()
         self._pub.put(MOTION.pack(float(self.k), self.k * self.dt_s, *setpoint[0]))
         self.k += 1
         return self._latest[2]

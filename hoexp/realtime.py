@@ -8,6 +8,7 @@ tests of interruption); the experiment runs at speed 1.
 from __future__ import annotations
 
 import os
+import threading
 import time
 
 
@@ -31,7 +32,18 @@ def raise_priority(priority: int = 50, cpu: int | None = None) -> str:
         cpus = sorted(os.sched_getaffinity(0))
         chosen = cpus[-1] if cpu is None else cpu
         os.sched_setaffinity(0, {chosen})
-        parts.append(f"cpu {chosen}")
+        others = set(cpus) - {chosen}
+        if others:
+            # The process's other threads (MCAP writer, PFD, zenoh) keep off the tick's CPU, so a
+            # thread holding the GIL is never preempted there by the tick waiting for that GIL.
+            me = threading.get_native_id()
+            for tid in os.listdir("/proc/self/task"):
+                if int(tid) != me:
+                    try:
+                        os.sched_setaffinity(int(tid), others)
+                    except OSError:
+                        pass
+        parts.append(f"cpu {chosen}" + (f" (other threads on {sorted(others)})" if others else ""))
     except (OSError, AttributeError):
         parts.append("no cpu affinity")
     return ", ".join(parts)
@@ -41,13 +53,21 @@ def restore_priority(saved) -> None:
     policy, param, affinity = saved
     try:
         os.sched_setscheduler(0, policy, param)
-        os.sched_setaffinity(0, affinity)
+        restore_thread_affinity(affinity)
     except (PermissionError, OSError, AttributeError):
         pass
 
 
 def save_priority():
     return os.sched_getscheduler(0), os.sched_getparam(0), os.sched_getaffinity(0)
+
+
+def restore_thread_affinity(cpus) -> None:
+    for tid in os.listdir("/proc/self/task"):
+        try:
+            os.sched_setaffinity(int(tid), cpus)
+        except OSError:
+            pass
 
 
 class RealTimeClock:

@@ -52,7 +52,7 @@ def make_source(plan: Plan, condition: str, opts: StationOptions, seed_f_n: floa
 
     if opts.pilot == "joystick":
         return stick.JoystickStick(device_index=opts.joystick_index, axis=opts.joystick_axis, invert=opts.invert,
-                                   dead_zone=plan.stick.dead_zone_deg, limit_deg=plan.stick.limit_deg)
+                                   limit_deg=plan.stick.limit_deg)  # the tick applies the plan's dead zone
     return stick.KeyboardMouseStick(mode="keys" if opts.pilot == "keyboard" else "mouse", limit_deg=plan.stick.limit_deg)
 
 
