@@ -26,16 +26,19 @@ __all__ = [
     "simulate_closed_loop",
 ]
 
-TABLE2 = {
-    "n_d": np.array([5, 11, 23, 37, 51, 71, 101, 137, 171, 226]),
-    "A_d": np.array([2.057, 1.555, 0.775, 0.395, 0.240, 0.146, 0.091, 0.066, 0.055, 0.047]),
-    "phi_d": np.array([-0.269, 4.016, -0.806, 4.938, 5.442, 2.274, 1.636, 2.973, 3.429, 3.486]),
-    "n_t": np.array([6, 13, 27, 41, 53, 73, 103, 139, 194, 229]),
-    "A_t": np.array([2.139, 1.496, 0.675, 0.363, 0.244, 0.151, 0.096, 0.070, 0.055, 0.050]),
-    "phi_t": np.array([1.288, 6.089, 5.507, 1.734, 2.019, 0.441, 5.175, 3.415, 1.066, 3.479]),
-}
-"""Forcing functions of the paper (Table 2): bins of the 81.92 s window, amplitudes (deg),
-phases (rad)."""
+def _table2() -> dict:
+    """The paper's Table 2 (bins of the window, amplitudes deg, phases rad), read from the one
+    place it is kept: ``experiment_plans/roggenkamper2016_yaw.yaml``."""
+    from ..plan import PLANS_DIR, load_plan
+
+    f = load_plan(PLANS_DIR / "roggenkamper2016_yaw.yaml").forcing
+    return {"n_d": np.array([s.n for s in f.disturbance]), "A_d": np.array([s.amplitude_deg for s in f.disturbance]),
+            "phi_d": np.array([s.phase_rad for s in f.disturbance]), "n_t": np.array([s.n for s in f.target]),
+            "A_t": np.array([s.amplitude_deg for s in f.target]), "phi_t": np.array([s.phase_rad for s in f.target])}
+
+
+TABLE2 = _table2()
+"""Forcing functions of the paper (Table 2), from the paper plan."""
 
 WINDOW_S = 81.92
 
