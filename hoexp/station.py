@@ -40,6 +40,8 @@ class StationOptions:
     joystick_index: int = 0
     joystick_axis: int = 0
     invert: bool = False
+    countdown_s: float = 3.0
+    """With a display: 'get ready' countdown before the run and RMS feedback after it, s."""
 
 
 def make_source(plan: Plan, condition: str, opts: StationOptions, seed_f_n: float):
@@ -118,8 +120,12 @@ def run_one(plan_path: Path, plan: Plan, text: str, sha: str, subject: str, nxt:
         pfd = PrimaryFlightDisplay.for_condition(plan, nxt.condition, surface=open_window())
         render = RenderLoop(pfd).start()
         status.display = render
+        render.show_countdown(opts.countdown_s, f"{nxt.condition}: {nxt.kind} run {nxt.index}")
+        time.sleep(opts.countdown_s)
+        render.show_tracking()
     # SIGTERM from the console ends the run like Ctrl-C: the file is closed and marked aborted.
     previous = signal.signal(signal.SIGTERM, _interrupt)
+    result = None
     try:
         result = execute_run(spec, path, source, platform, clock=clock, on_tick=status)
     except KeyboardInterrupt:
@@ -127,6 +133,12 @@ def run_one(plan_path: Path, plan: Plan, text: str, sha: str, subject: str, nxt:
     finally:
         signal.signal(signal.SIGTERM, previous)
         if render is not None:
+            if result is not None:  # the participant's feedback: this run's RMS and the trend
+                from .session import session_progress
+
+                history = finite(rms_history(session_progress(plan, subject, recordings)[0], nxt.condition))
+                render.show_feedback(result.rms_e_deg, f"{nxt.condition} {nxt.kind} {nxt.index}", history)
+                time.sleep(opts.countdown_s)
             render.stop()
         if link is not None:
             link.close()

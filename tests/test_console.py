@@ -70,3 +70,22 @@ def test_tui_starts_and_records_a_run_by_key(tmp_path):
     assert (tmp_path / "smoke/2/C3/training-01-a2.mcap").is_file()
     events = [json.loads(line)["event"] for line in (tmp_path / "smoke/2/session.log.jsonl").read_text().splitlines()]
     assert events[:2] == ["operator_start", "run_end"] and "operator_repeat" in events
+
+
+def test_loop_process_with_display_records_a_run(tmp_path):
+    env = dict(__import__("os").environ, SDL_VIDEODRIVER="dummy")
+    proc = subprocess.run([sys.executable, "-m", "hoexp", "run", "smoke", "--subject", "1", "--condition", "C3",
+                           "--kind", "training", "--index", "1", "--recordings", str(tmp_path), "--clock", "fast",
+                           "--platform", "model", "--display", "--endpoint", f"tcp/127.0.0.1:{_free_port()}"],
+                          capture_output=True, text=True, timeout=120, env=env)
+    assert proc.returncode == 0, proc.stderr
+    out = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert out["status"] == "completed" and out["rms_e_deg"] > 0
+    assert read_run(out["path"]).complete
+
+
+def test_loop_process_rejects_unknown_condition(tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "hoexp", "run", "smoke", "--subject", "1", "--condition", "C9",
+                           "--kind", "training", "--index", "1", "--recordings", str(tmp_path)],
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2 and "allowed: C0, C3" in proc.stderr and "Traceback" not in proc.stderr
