@@ -34,6 +34,9 @@ def add_more_commands(sub) -> None:
     _zenoh_args(p)
     p.add_argument("--grid", default=None, help="ARX order grid (as for analyze)")
     p.add_argument("--c", default=None, help="c values of the summary, e.g. 1,3,5,10 (default: the plan's)")
+    p.add_argument("--recordings", default=None,
+                   help="also analyse completed measurement runs under this folder that have no result yet "
+                        "(catches up after a restart)")
 
 
 def _zenoh_args(p) -> None:
@@ -77,7 +80,8 @@ def cmd_analysis_service(args) -> int:
     signal.signal(signal.SIGTERM, lambda *a: stop.set())
     session = open_session(args.endpoint, args.zenoh_config)
     service = AnalysisService(session, args.station, Path(args.out), grid=parse_grid(args.grid),
-                              c_values=parse_c_values(args.c), log=lambda m: print(m, flush=True))
+                              c_values=parse_c_values(args.c), log=lambda m: print(m, flush=True),
+                              recordings=Path(args.recordings) if args.recordings else None)
     print(f"analysis service ready: station {args.station}, reports in {Path(args.out).resolve()}", flush=True)
     try:
         while not stop.wait(0.5):
@@ -240,7 +244,14 @@ def cmd_demo(args) -> int:
             print("analysis: not available in this version")
             return 0
         report = Path(args.report or Path("reports") / plan.name)
-        analyze_paths([session.session_dir], report)
+        result = analyze_paths([session.session_dir], report)
+        print("\nidentification of the run-averaged data (paper Figs. 6-8):")
+        for g in result["groups"]:
+            at = {s["c"]: s for s in g["selected"]}
+            sel = at.get(5.0) or g["selected"][0]
+            print(f"  subject {g['subject']} {g['condition']}: critical c = {g['critical_c']}, at c = {sel['c']:g} "
+                  f"orders (n_a,n_be,n_bx,n_ke,n_kx) = ({sel['n_a']},{sel['n_be']},{sel['n_bx']},{sel['n_ke']},"
+                  f"{sel['n_kx']}), VAF {sel['VAF']:.1f} %, output response: {'yes' if sel['has_output_response'] else 'no'}")
         print(f"report: {report.resolve()}")
     return 0
 

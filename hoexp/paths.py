@@ -36,3 +36,29 @@ def safe_join(root: str | Path, *parts: tuple[str, str]) -> Path:
 def run_folder(root: str | Path, plan: str, subject: str, condition: str) -> Path:
     """``<root>/<plan>/<subject>/<condition>``, checked."""
     return safe_join(root, ("plan name", plan), ("subject id", subject), ("condition", condition))
+
+
+def check_recordings_folder(root: str | Path, min_free_bytes: int = 200 * 2**20) -> Path:
+    """Fail early, before a run starts, if the recordings folder cannot take a run.
+
+    Creates the folder if needed, writes and removes a probe file, and checks the free space
+    (default 200 MiB: a 90 s run takes about 1.5 MB, a session well under 100 MB).
+    """
+    import os
+    import shutil
+    import tempfile
+
+    root = Path(root)
+    try:
+        root.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(prefix=".write-test-", dir=root)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        raise HoexpError(f"recordings folder {root} is not writable ({exc.strerror or exc}); "
+                         "choose another with --recordings") from None
+    free = shutil.disk_usage(root).free
+    if free < min_free_bytes:
+        raise HoexpError(f"recordings folder {root} has {free / 2**20:.1f} MiB free, at least "
+                         f"{min_free_bytes / 2**20:.0f} MiB are needed before a run starts")
+    return root

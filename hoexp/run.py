@@ -25,6 +25,8 @@ from .sample import TickSample
 from .tick import TrackingLoop
 
 RUN_KINDS = ("training", "measurement")
+FROZEN_STICK_S = 10.0
+"""A stick value repeated exactly for longer than this (s) flags the run: a frozen device."""
 
 
 @dataclass(frozen=True)
@@ -165,6 +167,11 @@ def execute_run(spec: RunSpec, path: Path, source, platform, *, clock=None, on_t
         if loop.nonfinite_stick_ticks:
             status = "invalid"
             reason = f"{loop.nonfinite_stick_ticks} ticks had a non-finite stick value (replaced by 0)"
+            writer.write_event(sink.ticks * loop.dt_s, "fault", level="ERROR", reason=reason)
+        frozen_s = loop.longest_frozen_stick_ticks * loop.dt_s
+        if frozen_s > FROZEN_STICK_S and status == "completed":
+            status = "invalid"
+            reason = f"the stick value did not change for {frozen_s:.1f} s (a frozen input device?)"
             writer.write_event(sink.ticks * loop.dt_s, "fault", level="ERROR", reason=reason)
         _end(writer, sink, loop, status, reason, clock)
     finally:

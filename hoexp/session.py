@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .errors import HoexpError, RecordingError
-from .paths import check_name, run_folder
+from .paths import check_name, check_recordings_folder, run_folder
 from .plan import Plan, Training
 from .recording import read_run, recover
 from .run import RunResult, RunSpec, execute_run
@@ -213,6 +213,7 @@ class Session:
 
     def execute(self, nxt: NextRun) -> RunResult:
         """Record one run (the one `session_progress` chose, or a repeat the operator asked for)."""
+        check_recordings_folder(self.recordings)
         spec = self._spec(nxt.condition, nxt.kind, nxt.index, nxt.attempt)
         path = run_folder(self.recordings, self.plan.name, self.subject, nxt.condition) / f"{spec.run_id}.mcap"
         self._journal("run_start", condition=nxt.condition, run_id=spec.run_id, path=str(path), why=nxt.why)
@@ -231,6 +232,7 @@ class Session:
 
     def run(self) -> list[ConditionProgress]:
         """Run (or resume) every remaining run in the subject's order; return the progress."""
+        check_recordings_folder(self.recordings)
         self.log(f"session {self.plan.name} subject {self.subject}: order {' '.join(self.order)}")
         self._journal("session_start", order=self.order, clock=self.clock_name)
         failures: dict[str, int] = {}

@@ -95,6 +95,9 @@ def run_one(plan_path: Path, plan: Plan, text: str, sha: str, subject: str, nxt:
     from .platform import PlatformModel
     from .realtime import RealTimeClock
 
+    from .paths import check_recordings_folder
+
+    check_recordings_folder(recordings)
     f_n = plan.simulated_pilot.remnant.f_n if opts.f_n is None and plan.simulated_pilot else (opts.f_n or 0.0)
     needs_motion = plan.conditions[nxt.condition].motion.gain > 0
     link = None

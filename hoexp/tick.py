@@ -85,6 +85,10 @@ class TrackingLoop:
         self.setpoint = np.zeros((self.batch, 3))
         """Motion setpoint of the last tick (yaw, rate, acc after the washout), shape (batch, 3)."""
         self.nonfinite_stick_ticks = 0
+        self._last_stick = np.full(self.batch, np.nan)
+        self._same_stick = np.zeros(self.batch, dtype=np.int64)
+        self.longest_frozen_stick_ticks = 0
+        """Longest run of ticks with an exactly repeated stick value (a frozen input device)."""
         return self.observe()
 
     @property
@@ -105,6 +109,11 @@ class TrackingLoop:
     def stick_to_u(self, stick_deg) -> tuple[np.ndarray, np.ndarray]:
         """Dead zone and deflection limit of the stick, then u = gain * stick."""
         stick = np.asarray(stick_deg, float).reshape(self.batch)
+        same = stick == self._last_stick
+        self._same_stick = np.where(same, self._same_stick + 1, 0)
+        if same.any():
+            self.longest_frozen_stick_ticks = max(self.longest_frozen_stick_ticks, int(self._same_stick.max()))
+        self._last_stick = stick
         if not np.isfinite(stick.sum()):  # a broken input must never reach the dynamics
             bad = ~np.isfinite(stick)
             self.nonfinite_stick_ticks += int(bad.sum())

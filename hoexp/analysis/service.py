@@ -41,7 +41,8 @@ class AnalysisService:
     log : callable(str)
     """
 
-    def __init__(self, session, station: str, out: Path, *, grid=None, c_values=None, log=print):
+    def __init__(self, session, station: str, out: Path, *, grid=None, c_values=None, log=print,
+                 recordings: Path | None = None):
         self.session, self.station, self.out = session, station, Path(out)
         self.grid, self.c_values, self.log = grid, c_values, log
         (self.out / "runs").mkdir(parents=True, exist_ok=True)
@@ -50,7 +51,24 @@ class AnalysisService:
         self._stop = threading.Event()
         self._sub = session.declare_subscriber(key(station, "recording", "closed"), self._on_closed)
         self._worker = threading.Thread(target=self._work, name="analysis", daemon=True)
+        if recordings is not None:
+            self.enqueue_backlog(Path(recordings))
         self._worker.start()
+
+    def enqueue_backlog(self, recordings: Path) -> int:
+        """Queue every completed measurement run under `recordings` without a result yet
+        (after a restart: what was announced while the service was down is not lost)."""
+        from .report import measurement_runs
+
+        if not recordings.exists():
+            return 0
+        files, _ = measurement_runs([recordings])
+        n = 0
+        for f in files:
+            self.queue.put({"path": str(f.resolve()), "run_kind": "measurement", "status": "completed", "backlog": True})
+            n += 1
+        self.log(f"backlog: {n} completed measurement runs under {recordings} checked for missing results")
+        return n
 
     def _on_closed(self, sample) -> None:
         try:
@@ -75,12 +93,25 @@ class AnalysisService:
         try:
             if not isinstance(path, str):
                 raise RecordingError(f"announcement without a recording path: {note}")
+            from ..recording import read_run
+
+            md = read_run(Path(path)).metadata
+            target = self.out / "runs" / f"{safe_stem(md.get('subject'), md.get('condition'), md.get('run_id'))}.json"
+            if target.exists():  # analysed before (a restart, or announced twice): never written twice
+                import json
+
+                self.log(f"already analysed: {path}")
+                if note.get("backlog"):
+                    return None
+                summary = summary_of(json.loads(target.read_text()))
+                publish_json(self.session, key(self.station, "analysis", "summary"), summary)
+                return summary
             result = analyze_recording(Path(path), grid=self.grid, c_values=self.c_values)
         except (RecordingError, HoexpError, ValueError, OSError) as exc:
             self.log(f"error: {exc}")
             publish_json(self.session, key(self.station, "analysis", "error"), {"path": path, "error": str(exc)})
             return None
-        write_json(self.out / "runs" / f"{safe_stem(result['subject'], result['condition'], result['run_id'])}.json", result)
+        write_json(target, result)
         summary = summary_of(result)
         publish_json(self.session, key(self.station, "analysis", "summary"), summary)
         self.done += 1
