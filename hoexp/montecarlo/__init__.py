@@ -1,0 +1,36 @@
+"""The offline Monte Carlo study (paper Sec. III.C, IV.B, Fig. 9, Table 5).
+
+For each condition and noise intensity F_n, closed-loop runs of the simulated pilot are
+simulated with the experiment's own tick unit under the fast clock (a batch of realizations at
+once), identified with the ARX/mBIC engine, and summarised per c: the fraction of
+realizations whose selected model has an output response, the VAF of the selected models and
+every realization's critical c. Against recorded sessions, r^2 per condition and F_n.
+See ``docs/montecarlo.md``.
+
+Main entry points
+-----------------
+make_spec
+    Check the settings and compute K_n for every (condition, F_n): a :class:`StudySpec`.
+montecarlo
+    Run (or resume) a study, compare with an experiment, write tables and figures.
+run_study, load_results
+    The computation (Dask or in-process) and the stored per-realization results.
+simulate_block, realization_seed, with_kc
+    The batched closed-loop simulation, per-realization seeds, the Kc override.
+experiment_curves, r_squared, compare
+    Experiment curves from recordings and the coefficient of determination.
+"""
+
+from .compare import best_f_n, compare, experiment_curves, pearson_r2, r_squared
+from .report import Report, montecarlo, write_report
+from .simulate import WindowSignals, realization_seed, simulate_block, with_kc
+from .study import (DEFAULT_F_NS, SELECTED_C, StudyRun, StudySpec, load_results, make_spec, missing_realizations,
+                    result_path, run_block, run_study)
+from .summary import Curve, curves
+
+__all__ = [
+    "make_spec", "StudySpec", "montecarlo", "Report", "write_report", "run_study", "StudyRun", "run_block",
+    "load_results", "missing_realizations", "result_path", "simulate_block", "WindowSignals", "realization_seed",
+    "with_kc", "experiment_curves", "r_squared", "pearson_r2", "compare", "best_f_n", "curves", "Curve",
+    "DEFAULT_F_NS", "SELECTED_C",
+]

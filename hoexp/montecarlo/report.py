@@ -1,0 +1,111 @@
+"""One call for the whole study: compute what is missing, compare with an experiment, write the report.
+
+:func:`montecarlo` is what ``hoexp montecarlo`` runs. The report folder holds
+
+=====================  ==========================================================================
+``study.json``         plan fingerprint, Kc, ARX grid (what the stored results depend on)
+``results/``           one JSON per realization (the study's state; resumption skips them)
+``fig9.csv``           condition, f_n, c, output_response_fraction, mean_vaf
+``realizations.csv``   one row per realization (seed, K_n, measured F_n, critical c, orders)
+``fig9.png``           one panel per condition, one curve per F_n, experiment in thick gray
+``experiment.csv``     the experiment curves (with ``--experiment``)
+``r2.csv``             r^2 per condition and F_n, best F_n marked (with ``--experiment``)
+=====================  ==========================================================================
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from .compare import compare, experiment_curves, format_r2_table, write_experiment, write_r2
+from .figures import fig9
+from .study import StudyRun, StudySpec, load_results, run_study
+from .summary import critical_c_quartiles, curves, format_summary, write_fig9, write_realizations
+
+__all__ = ["Report", "montecarlo", "write_report"]
+
+
+@dataclass
+class Report:
+    """What :func:`montecarlo` produced."""
+
+    out: Path
+    run: StudyRun | None
+    results: list
+    curves: dict
+    experiment: dict | None = None
+    r2: list = field(default_factory=list)
+    files: dict = field(default_factory=dict)
+
+    def text(self) -> str:
+        """The printed summary (selection table, and the r^2 table with an experiment)."""
+        parts = [format_summary(self.curves, critical_c_quartiles(self.results))]
+        if self.r2:
+            parts.append(format_r2_table(self.r2))
+        return "\n\n".join(parts)
+
+
+def write_report(spec: StudySpec, out, *, experiment: dict | None = None, run: StudyRun | None = None) -> Report:
+    """Rebuild the tables and the figure of `out` from its stored results.
+
+    Parameters
+    ----------
+    spec : StudySpec
+    out : path
+    experiment : dict, optional
+        Experiment curves (:func:`hoexp.montecarlo.compare.experiment_curves`).
+    run : StudyRun, optional
+        Kept in the returned report.
+    """
+    out = Path(out)
+    results = load_results(spec, out)
+    cmap = curves(results)
+    rep = Report(out, run, results, cmap, experiment)
+    rep.files["fig9.csv"] = write_fig9(out / "fig9.csv", cmap)
+    rep.files["realizations.csv"] = write_realizations(out / "realizations.csv", results)
+    if experiment:
+        rep.r2 = compare(cmap, experiment)
+        rep.files["experiment.csv"] = write_experiment(out / "experiment.csv", experiment)
+        rep.files["r2.csv"] = write_r2(out / "r2.csv", rep.r2)
+    if cmap:
+        desc = {c: spec.plan.conditions[c].description for c in spec.conditions}
+        rep.files["fig9.png"] = fig9(cmap, out / "fig9.png", experiment=experiment, kc=spec.kc, descriptions=desc)
+    return rep
+
+
+def montecarlo(spec: StudySpec, out, *, experiment_paths=None, client=None, scheduler: str | None = None,
+               n_workers: int | None = None, progress: bool = True, on_result=None) -> Report:
+    """Run (or resume) the study, identify the experiment's subject averages, write the report.
+
+    Parameters
+    ----------
+    spec : StudySpec
+    out : path
+    experiment_paths : sequence of path, optional
+        Recorded sessions to compare with (``--experiment``).
+    client, scheduler, n_workers, progress, on_result
+        As for :func:`hoexp.montecarlo.study.run_study`; one client serves the study and the
+        experiment. ``n_workers=0`` runs everything in this process.
+
+    Returns
+    -------
+    Report
+    """
+    own = client is None and not (n_workers == 0 and scheduler is None)
+    if own:
+        from ..analysis.pipeline import dask_client
+
+        client = dask_client(scheduler, n_workers)
+    try:
+        run = run_study(spec, out, client=client, n_workers=n_workers, progress=progress, on_result=on_result)
+        experiment = None
+        if experiment_paths:
+            experiment = experiment_curves(experiment_paths, spec.grid, client=client)
+    finally:
+        if own:
+            cluster = getattr(client, "cluster", None)
+            client.close()
+            if cluster is not None:
+                cluster.close()
+    return write_report(spec, out, experiment=experiment, run=run)

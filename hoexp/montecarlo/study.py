@@ -1,0 +1,398 @@
+"""The Monte Carlo study: tasks, per-realization storage, resumption, Dask (paper Sec. III.C, IV.B).
+
+A study is every (condition, F_n, realization) of a :class:`StudySpec`. One task simulates a
+block of realizations of one condition and F_n as one batch (:func:`run_block`) and identifies
+each on the ARX grid. Every realization's result is one small JSON file
+
+    <out>/results/<condition>/fn<F_n>/r<index>_s<seed>.json
+
+written atomically (temporary file, then rename) by the client as tasks finish, so an
+interrupted study leaves only complete files and resumes by skipping them; the summary tables
+and figures are rebuilt from the files. ``<out>/study.json`` records what the results depend
+on (plan fingerprint, Kc, ARX grid); a folder holding results of another Kc, grid or plan is
+refused rather than mixed.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..analysis.grid import ArxGrid
+from ..analysis.identification import identify
+from ..analysis.report import C_SWEEP
+from ..closed_loop import remnant_gain
+from ..errors import HoexpError
+from ..plan import Plan
+from .simulate import f_n_key, realization_seed, simulate_block
+
+__all__ = ["DEFAULT_F_NS", "SELECTED_C", "StudySpec", "StudyRun", "make_spec", "run_block", "run_study",
+           "load_results", "result_path", "missing_realizations"]
+
+DEFAULT_F_NS = (0.05, 0.1, 0.15, 0.2, 0.25, 0.3)
+"""The paper's six noise intensity levels."""
+SELECTED_C = (1.0, 3.0, 5.0, 10.0)
+"""Penalties at which each realization's selected orders are stored."""
+
+
+@dataclass(frozen=True)
+class StudySpec:
+    """What to simulate and how to identify it.
+
+    Attributes
+    ----------
+    plan : Plan
+        The plan with the study's Kc applied.
+    conditions : tuple of str
+    f_ns : tuple of float
+    realizations : int
+        Realizations per condition and F_n (indices ``0 .. realizations - 1``).
+    seed : int
+        Study seed (see :func:`hoexp.montecarlo.simulate.realization_seed`).
+    grid : ArxGrid
+    k_n : dict
+        Remnant intensity K_n per ``(condition, f_n)``.
+    block_size : int
+        Realizations simulated as one batch in one task.
+    """
+
+    plan: Plan
+    conditions: tuple[str, ...]
+    f_ns: tuple[float, ...]
+    realizations: int
+    seed: int
+    grid: ArxGrid
+    k_n: dict = field(repr=False)
+    block_size: int = 20
+
+    @property
+    def kc(self) -> float:
+        return float(self.plan.controlled_element.gain_kc)
+
+    @property
+    def total(self) -> int:
+        return len(self.conditions) * len(self.f_ns) * self.realizations
+
+
+def make_spec(plan: Plan, *, conditions=None, f_ns=None, realizations: int = 100, seed: int | None = None,
+              grid: ArxGrid | None = None, block_size: int = 20) -> StudySpec:
+    """Check the study's settings against the plan and compute K_n for every (condition, F_n).
+
+    Parameters
+    ----------
+    plan : Plan
+        Plan with a ``simulated_pilot`` section and the study's Kc (see ``with_kc``).
+    conditions : sequence of str, optional
+        Default: all conditions of the plan.
+    f_ns : sequence of float, optional
+        Default: :data:`DEFAULT_F_NS`.
+    realizations : int
+    seed : int, optional
+        Default: the plan's seed.
+    grid : ArxGrid, optional
+        Default: the paper's 43,680-model grid.
+    block_size : int
+
+    Raises
+    ------
+    HoexpError
+        Unknown condition (names the allowed ones), F_n outside [0, 1) or not reachable in a
+        condition's loop, no simulated pilot, non-positive counts.
+    """
+    if plan.simulated_pilot is None:
+        raise HoexpError(f"plan {plan.name!r} has no simulated_pilot section; the Monte Carlo study needs one")
+    allowed = list(plan.conditions)
+    conditions = tuple(conditions or allowed)
+    bad = [c for c in conditions if c not in plan.conditions]
+    if bad:
+        raise HoexpError(f"--conditions: unknown condition(s) {', '.join(bad)} in plan {plan.name!r} "
+                         f"(allowed: {', '.join(allowed)})")
+    if len(set(conditions)) != len(conditions):
+        raise HoexpError(f"--conditions: a condition is listed twice: {', '.join(conditions)}")
+    f_ns = tuple(DEFAULT_F_NS if f_ns is None else f_ns)
+    if not f_ns:
+        raise HoexpError("--fn: give at least one noise intensity F_n")
+    for f in f_ns:
+        if not (isinstance(f, (int, float)) and math.isfinite(f) and 0 <= f < 1):
+            raise HoexpError(f"--fn: F_n = {f} must be a number in [0, 1) (F_n = var(n) / var(u))")
+    f_ns = tuple(sorted({f_n_key(f) / 1e6 for f in f_ns}))
+    if int(realizations) < 1 or int(block_size) < 1:
+        raise HoexpError(f"--realizations {realizations} and the block size {block_size} must be >= 1")
+    seed = plan.seed if seed is None else int(seed)
+    if seed < 0:
+        raise HoexpError(f"--seed {seed}: the seed must be >= 0")
+    k_n = {}
+    for c in conditions:
+        for f in f_ns:
+            try:
+                k_n[(c, f)] = remnant_gain(plan, c, f)
+            except ValueError as exc:
+                raise HoexpError(f"--fn {f:g}: {exc}") from None
+    return StudySpec(plan, conditions, f_ns, int(realizations), seed, grid or ArxGrid(), k_n, int(block_size))
+
+
+def plan_fingerprint(plan: Plan) -> str:
+    """SHA-256 of everything in the plan that the simulation depends on (Kc included).
+
+    Names, descriptions, the design and the plan's default F_n do not enter.
+    """
+    keep = ("conditions", "forcing", "timing", "controlled_element", "stick", "platform", "simulated_pilot")
+    data = plan.model_dump(mode="json", include=set(keep))
+    data["simulated_pilot"]["remnant"].pop("f_n", None)
+    for c in data["conditions"].values():
+        c.pop("description", None)
+    return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()
+
+
+def grid_dict(grid: ArxGrid) -> dict:
+    return {k: list(getattr(grid, k)) for k in ("n_a", "n_be", "n_ke", "n_bx", "n_kx")}
+
+
+def result_path(out, condition: str, f_n: float, realization: int, seed: int) -> Path:
+    """Where one realization's result lives."""
+    return Path(out) / "results" / condition / f"fn{f_n_key(f_n) / 1e6:g}" / f"r{int(realization):04d}_s{int(seed)}.json"
+
+
+def _finite(v: float):
+    return v if math.isfinite(v) else "inf"
+
+
+def _identify_one(signals, i: int, grid: ArxGrid) -> dict:
+    ident = identify(signals.u[i], signals.e[i], signals.x[i], signals.fs_hz, grid=grid)
+    selected = []
+    for c in SELECTED_C:
+        m = ident.selected(c)
+        selected.append(dict(c=c, orders=[m.n_a, m.n_be, m.n_bx, m.n_ke, m.n_kx], d=m.d,
+                             VAF=round(float(m.VAF), 6), has_output_response=bool(m.has_output_response)))
+    c_lo, _, rows = ident.selection_breakpoints()
+    tab = ident.models
+    envelope = [[float(lo), *(int(tab[r][k]) for k in ("n_a", "n_be", "n_bx", "n_ke", "n_kx")),
+                 round(float(tab[r]["VAF"]), 6)] for lo, r in zip(c_lo, rows)]
+    return dict(n_models=int(ident.size), N=int(ident.N), critical_c=_finite(float(ident.critical_c)),
+                selected=selected, envelope=envelope,
+                output_response=ident.output_response(C_SWEEP).astype(int).tolist(),
+                vaf=np.round(ident.vaf(C_SWEEP), 4).tolist())
+
+
+def run_block(plan: Plan, grid: ArxGrid, condition: str, f_n: float, k_n: float, seed: int,
+              realizations, fingerprint: str) -> list[dict]:
+    """One task: simulate `realizations` of one condition and F_n as a batch, identify each.
+
+    Runs on a Dask worker (or in-process). Returns one JSON-ready dict per realization; a
+    realization whose identification fails carries an ``error`` message instead of results.
+    """
+    realizations = [int(r) for r in realizations]
+    seeds = [realization_seed(seed, condition, f_n, r) for r in realizations]
+    t0 = time.perf_counter()
+    sig = simulate_block(plan, condition, k_n, seeds)
+    sim_s = (time.perf_counter() - t0) / len(realizations)
+    f_meas = sig.f_n_measured
+    out = []
+    for i, r in enumerate(realizations):
+        head = dict(condition=condition, f_n=f_n, k_n=float(k_n), kc=float(plan.controlled_element.gain_kc),
+                    realization=r, seed=int(seed), entropy=[int(v) for v in seeds[i].entropy],
+                    plan_name=plan.name, plan_fingerprint=fingerprint, grid_size=int(grid.size),
+                    f_n_measured=round(float(f_meas[i]), 6),
+                    rms_e_deg=round(float(np.sqrt(np.mean(sig.e[i] ** 2))), 6), simulate_s=round(sim_s, 6))
+        t1 = time.perf_counter()
+        try:
+            head.update(_identify_one(sig, i, grid))
+        except (ValueError, np.linalg.LinAlgError) as exc:
+            head["error"] = f"{condition} F_n={f_n:g} realization {r}: identification failed: {exc}"
+        head["identify_s"] = round(time.perf_counter() - t1, 6)
+        out.append(head)
+    return out
+
+
+def _write_atomic(path: Path, data: dict) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    tmp.write_text(json.dumps(data, separators=(",", ":"), sort_keys=True), encoding="utf-8")
+    os.replace(tmp, path)  # a reader (or a resumed study) never sees a half-written file
+
+
+def _study_metadata(spec: StudySpec) -> dict:
+    return dict(plan_name=spec.plan.name, plan_fingerprint=plan_fingerprint(spec.plan), kc=spec.kc,
+                grid=grid_dict(spec.grid), grid_size=spec.grid.size,
+                c_sweep=dict(start=float(C_SWEEP[0]), stop=float(C_SWEEP[-1]), n=int(C_SWEEP.size)))
+
+
+def prepare_folder(spec: StudySpec, out) -> Path:
+    """Create `out` with its ``study.json``, or check that an existing one matches the study.
+
+    Raises
+    ------
+    HoexpError
+        If the folder cannot be created or holds results of another plan, Kc or ARX grid.
+    """
+    out = Path(out)
+    meta = _study_metadata(spec)
+    path = out / "study.json"
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        if path.exists():
+            old = json.loads(path.read_text(encoding="utf-8"))
+            for key, what in (("kc", "Kc"), ("plan_fingerprint", "plan (Table 4, forcing, timing, platform)"),
+                              ("grid", "ARX grid")):
+                if old.get(key) != meta[key]:
+                    raise HoexpError(f"{out}: this folder holds results computed with another {what} "
+                                     f"({old.get(key)!r} instead of {meta[key]!r}); use another --out")
+        else:
+            _write_atomic(path, meta)
+        for stale in out.glob("results/*/*/.*.tmp"):  # left by a process killed mid-write
+            stale.unlink()
+    except OSError as exc:
+        raise HoexpError(f"{out}: cannot use the study folder ({exc})") from None
+    except json.JSONDecodeError as exc:
+        raise HoexpError(f"{path}: not a study metadata file ({exc}); use another --out") from None
+    return out
+
+
+def missing_realizations(spec: StudySpec, out) -> list[tuple[str, float, int]]:
+    """The (condition, F_n, realization) of the study without a result file in `out`."""
+    return [(c, f, r) for c in spec.conditions for f in spec.f_ns for r in range(spec.realizations)
+            if not result_path(out, c, f, r, spec.seed).exists()]
+
+
+def _tasks(spec: StudySpec, todo) -> list[tuple]:
+    by_level: dict[tuple[str, float], list[int]] = {}
+    for c, f, r in todo:
+        by_level.setdefault((c, f), []).append(r)
+    fp = plan_fingerprint(spec.plan)
+    tasks = []
+    for (c, f), rs in by_level.items():
+        for i in range(0, len(rs), spec.block_size):
+            tasks.append((spec.plan, spec.grid, c, f, spec.k_n[(c, f)], spec.seed, rs[i:i + spec.block_size], fp))
+    return tasks
+
+
+@dataclass
+class StudyRun:
+    """What one call of :func:`run_study` did."""
+
+    out: Path
+    total: int
+    existing: int
+    computed: int = 0
+    errors: list = field(default_factory=list)
+    wall_s: float = 0.0
+    identify_s: list = field(default_factory=list)
+    simulate_s: list = field(default_factory=list)
+
+
+def run_study(spec: StudySpec, out, *, client=None, scheduler: str | None = None, n_workers: int | None = None,
+              progress: bool = True, on_result=None) -> StudyRun:
+    """Compute every missing realization of `spec` into `out`.
+
+    Parameters
+    ----------
+    spec : StudySpec
+    out : path
+        Study folder (created; see :func:`prepare_folder`).
+    client : dask.distributed.Client, optional
+        Use this client (left open). Otherwise ``scheduler`` or a new loopback local cluster
+        with `n_workers` workers (default: all cores) is used and closed at the end.
+    scheduler : str, optional
+        Address of an existing Dask scheduler.
+    n_workers : int, optional
+        ``0`` runs the tasks in this process without Dask.
+    progress : bool
+        Show a progress bar (realizations).
+    on_result : callable, optional
+        Called with each result dict right after its file is written; an exception raised
+        by it stops the study (after the in-flight tasks are cancelled).
+
+    Returns
+    -------
+    StudyRun
+    """
+    out = prepare_folder(spec, out)
+    todo = missing_realizations(spec, out)
+    run = StudyRun(out, spec.total, spec.total - len(todo))
+    if not todo:
+        return run
+    from tqdm import tqdm
+
+    bar = tqdm(total=spec.total, initial=run.existing, desc=f"Monte Carlo Kc={spec.kc:g}", unit="run",
+               disable=not progress, smoothing=0.05)
+    t0 = time.perf_counter()
+
+    def store(results):
+        for res in results:
+            _write_atomic(result_path(out, res["condition"], res["f_n"], res["realization"], res["seed"]), res)
+            run.computed += 1
+            run.identify_s.append(res["identify_s"])
+            run.simulate_s.append(res["simulate_s"])
+            if "error" in res:
+                run.errors.append(res["error"])
+            bar.update()
+            if on_result is not None:
+                on_result(res)
+
+    try:
+        tasks = _tasks(spec, todo)
+        if n_workers == 0 and client is None and scheduler is None:
+            for t in tasks:
+                store(run_block(*t))
+        else:
+            _on_dask(tasks, store, client, scheduler, n_workers)
+    finally:
+        bar.close()
+        run.wall_s = time.perf_counter() - t0
+    return run
+
+
+def _on_dask(tasks, store, client, scheduler, n_workers) -> None:
+    from dask.distributed import as_completed
+
+    from ..analysis.pipeline import dask_client
+
+    own = client is None
+    client = client or dask_client(scheduler, n_workers)
+    futures = []
+    try:
+        futures = [client.submit(run_block, *t, pure=False) for t in tasks]
+        for fut in as_completed(futures):
+            store(fut.result())
+    finally:
+        if futures:
+            client.cancel(futures)
+        if own:
+            cluster = getattr(client, "cluster", None)
+            client.close()
+            if cluster is not None:
+                cluster.close()
+
+
+def load_results(spec: StudySpec, out) -> list[dict]:
+    """The stored results of the study's realizations, in (condition, F_n, realization) order.
+
+    Missing files are skipped (see :func:`missing_realizations`).
+
+    Raises
+    ------
+    HoexpError
+        If a file is unreadable or belongs to another Kc.
+    """
+    results = []
+    for c in spec.conditions:
+        for f in spec.f_ns:
+            for r in range(spec.realizations):
+                p = result_path(out, c, f, r, spec.seed)
+                if not p.exists():
+                    continue
+                try:
+                    res = json.loads(p.read_text(encoding="utf-8"))
+                except (OSError, json.JSONDecodeError) as exc:
+                    raise HoexpError(f"{p}: unreadable result file ({exc}); delete it to recompute") from None
+                if res.get("kc") != spec.kc:
+                    raise HoexpError(f"{p}: computed with Kc = {res.get('kc')}, the study has Kc = {spec.kc:g}")
+                results.append(res)
+    return results

@@ -1,0 +1,123 @@
+"""Summary tables of a Monte Carlo study, rebuilt from the stored per-realization results.
+
+* ``fig9.csv``: one row per condition, F_n and c of the sweep (:data:`hoexp.analysis.report.C_SWEEP`,
+  0 to 60 in steps of 0.1, so c = 1, 3, 5, 10 are rows): the fraction of realizations whose
+  selected model has an output response (paper Fig. 9) and the mean VAF of the selected models.
+* ``realizations.csv``: one row per realization: seed, K_n, measured F_n, critical c and the
+  selected orders, VAF and output response at c = 1, 3, 5, 10.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from collections import defaultdict
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..analysis.report import C_SWEEP
+from .study import SELECTED_C
+
+__all__ = ["Curve", "curves", "write_fig9", "write_realizations", "FIG9_COLUMNS", "critical_c_quartiles"]
+
+FIG9_COLUMNS = ["condition", "f_n", "c", "output_response_fraction", "mean_vaf"]
+
+
+@dataclass(frozen=True)
+class Curve:
+    """Selection curve of one condition and F_n over the c sweep.
+
+    Attributes
+    ----------
+    c : ndarray
+    fraction : ndarray
+        Fraction (0-1) of realizations whose selected model has an output response.
+    mean_vaf : ndarray
+        Mean VAF (percent) of the selected models.
+    n : int
+        Realizations that entered (failed identifications excluded).
+    """
+
+    c: np.ndarray
+    fraction: np.ndarray
+    mean_vaf: np.ndarray
+    n: int
+
+
+def curves(results: list[dict]) -> dict[tuple[str, float], Curve]:
+    """Per (condition, F_n), in the order first met, the curve over the c sweep."""
+    groups: dict[tuple[str, float], list[dict]] = defaultdict(list)
+    for r in results:
+        if "error" not in r:
+            groups[(r["condition"], float(r["f_n"]))].append(r)
+    out = {}
+    for key, items in groups.items():
+        resp = np.array([r["output_response"] for r in items], dtype=float)
+        vaf = np.array([r["vaf"] for r in items], dtype=float)
+        with np.errstate(all="ignore"):
+            mean_vaf = np.nanmean(vaf, axis=0) if np.isfinite(vaf).any() else np.full(C_SWEEP.size, np.nan)
+        out[key] = Curve(C_SWEEP.copy(), resp.mean(axis=0), mean_vaf, len(items))
+    return out
+
+
+def _num(v: float, digits: int = 6) -> str:
+    return "" if v is None or (isinstance(v, float) and math.isnan(v)) else f"{v:.{digits}f}".rstrip("0").rstrip(".")
+
+
+def write_fig9(path: Path, curve_map: dict[tuple[str, float], Curve]) -> Path:
+    """``fig9.csv`` with :data:`FIG9_COLUMNS`."""
+    with open(path, "w", newline="", encoding="utf-8") as fh:
+        w = csv.writer(fh)
+        w.writerow(FIG9_COLUMNS)
+        for (cond, f_n), cur in curve_map.items():
+            for c, frac, vaf in zip(cur.c, cur.fraction, cur.mean_vaf):
+                w.writerow([cond, f"{f_n:g}", f"{c:g}", _num(float(frac)), _num(float(vaf), 4)])
+    return path
+
+
+REALIZATION_COLUMNS = (["condition", "f_n", "k_n", "kc", "realization", "seed", "critical_c", "f_n_measured",
+                        "rms_e_deg"]
+                       + [f"c{c:g}_{k}" for c in SELECTED_C for k in ("orders", "vaf", "output_response")]
+                       + ["error"])
+
+
+def write_realizations(path: Path, results: list[dict]) -> Path:
+    """``realizations.csv``: one row per realization (columns :data:`REALIZATION_COLUMNS`)."""
+    with open(path, "w", newline="", encoding="utf-8") as fh:
+        w = csv.DictWriter(fh, fieldnames=REALIZATION_COLUMNS)
+        w.writeheader()
+        for r in results:
+            row = {k: r.get(k) for k in ("condition", "realization", "seed", "critical_c", "f_n_measured",
+                                         "rms_e_deg", "error")}
+            row.update(f_n=f"{r['f_n']:g}", k_n=_num(r["k_n"], 6), kc=f"{r['kc']:g}")
+            for s in r.get("selected", []):
+                tag = f"c{s['c']:g}"
+                row[f"{tag}_orders"] = "({},{},{},{},{})".format(*s["orders"])
+                row[f"{tag}_vaf"] = _num(s["VAF"], 3)
+                row[f"{tag}_output_response"] = int(s["has_output_response"])
+            w.writerow(row)
+    return path
+
+
+def critical_c_quartiles(results: list[dict]) -> dict[tuple[str, float], tuple[float, float, float]]:
+    """Per (condition, F_n): 25th, 50th and 75th percentile of the critical c (inf counts as large)."""
+    groups: dict[tuple[str, float], list[float]] = defaultdict(list)
+    for r in results:
+        if "error" not in r:
+            v = r["critical_c"]
+            groups[(r["condition"], float(r["f_n"]))].append(math.inf if v == "inf" else float(v))
+    return {k: tuple(float(q) for q in np.percentile(v, [25, 50, 75])) for k, v in groups.items()}
+
+
+def format_summary(curve_map: dict[tuple[str, float], Curve], quartiles) -> str:
+    """Plain-text table: output-response percentage at c = 1, 3, 5, 10 and the median critical c."""
+    idx = [int(np.argmin(np.abs(C_SWEEP - c))) for c in SELECTED_C]
+    head = "condition  F_n    n   " + "".join(f"H_px% c={c:<4g}" for c in SELECTED_C) + "  critical c (q25 / median / q75)"
+    lines = [head]
+    for (cond, f_n), cur in curve_map.items():
+        q = quartiles.get((cond, f_n), (math.nan,) * 3)
+        cells = "".join(f"{100 * cur.fraction[i]:>10.0f}  " for i in idx)
+        lines.append(f"{cond:<9}  {f_n:<5g} {cur.n:>4}  {cells}  {q[0]:6.2f} / {q[1]:6.2f} / {q[2]:6.2f}")
+    return "\n".join(lines)
