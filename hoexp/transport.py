@@ -67,7 +67,8 @@ def open_session(endpoint: str | None = None, config_file: str | None = None):
         try:
             return zenoh.open(zenoh.Config.from_file(config_file))
         except Exception as exc:  # zenoh raises its own ZError for files and connections alike
-            raise HoexpError(f"{config_file}: cannot open zenoh with this config ({exc})") from None
+            raise HoexpError(f"{config_file}: cannot open zenoh with this config; if it names a router, is the "
+                             f"router running and reachable? ({exc})") from None
     endpoint = endpoint or endpoint_default()
     if not endpoint.startswith(("tcp/127.", "tcp/localhost:", "tcp/[::1]:")):
         raise HoexpError(f"zenoh endpoint {endpoint!r} is not on loopback; to reach other machines use a "

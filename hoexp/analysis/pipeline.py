@@ -107,12 +107,13 @@ def analyze_paths(paths, out, *, scheduler: str | None = None, grid=None, c_valu
     return dict(runs=runs, groups=groups, errors=errors, skipped=skipped)
 
 
-def write_report(out: Path, runs: list[dict], groups: list[dict]) -> None:
-    """JSON per run and per group, the two tables and the four figures."""
-    for r in runs:
-        write_json(out / "runs" / f"{safe_stem(r['subject'], r['condition'], r['run_id'])}.json", r)
-    for g in groups:
-        write_json(out / "conditions" / f"{safe_stem(g['subject'], g['condition'])}.json", g)
+def write_report(out: Path, runs: list[dict], groups: list[dict], *, json_files: bool = True) -> None:
+    """JSON per run and per group (unless `json_files` is False), the two tables and the figures."""
+    if json_files:
+        for r in runs:
+            write_json(out / "runs" / f"{safe_stem(r['subject'], r['condition'], r['run_id'])}.json", r)
+        for g in groups:
+            write_json(out / "conditions" / f"{safe_stem(g['subject'], g['condition'])}.json", g)
     write_tables(out, runs, groups)
     basis = groups or runs
     if not basis:

@@ -128,7 +128,7 @@ class AnalysisService:
         from .pipeline import write_report
 
         runs = [json.loads(p.read_text()) for p in sorted((self.out / "runs").glob("*.json"))]
-        write_report(self.out, runs, [])
+        write_report(self.out, runs, [], json_files=False)  # each result file is written once, above
 
     def close(self) -> None:
         self._stop.set()
