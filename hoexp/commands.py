@@ -46,43 +46,18 @@ def _zenoh_args(p) -> None:
     p.add_argument("--zenoh-config", default=None, help="zenoh config file (replaces the loopback defaults)")
 
 
-def cmd_platform(args) -> int:
+def _serve(args, start, ready: str) -> int:
+    """Open zenoh, start a service, print `ready`, run until SIGTERM or Ctrl-C, close cleanly."""
     import signal
     import threading
 
-    from .platform_link import PlatformServer
-    from .transport import open_session
-
-    _, plan, _, _ = _load(args.plan)
-    stop = threading.Event()
-    signal.signal(signal.SIGTERM, lambda *a: stop.set())
-    session = open_session(args.endpoint, args.zenoh_config)
-    server = PlatformServer(session, args.station, plan.platform, plan.timing.tick_rate_hz)
-    print(f"platform ready: station {args.station}, delay {plan.platform.delay_s * 1000:.0f} ms", flush=True)
-    try:
-        while not stop.wait(0.5):
-            pass
-    except KeyboardInterrupt:
-        pass
-    server.close()
-    session.close()
-    return 0
-
-
-def cmd_analysis_service(args) -> int:
-    import signal
-    import threading
-
-    from .analysis.service import AnalysisService
     from .transport import open_session
 
     stop = threading.Event()
     signal.signal(signal.SIGTERM, lambda *a: stop.set())
     session = open_session(args.endpoint, args.zenoh_config)
-    service = AnalysisService(session, args.station, Path(args.out), grid=parse_grid(args.grid),
-                              c_values=parse_c_values(args.c), log=lambda m: print(m, flush=True),
-                              recordings=Path(args.recordings) if args.recordings else None)
-    print(f"analysis service ready: station {args.station}, reports in {Path(args.out).resolve()}", flush=True)
+    service = start(session)
+    print(ready, flush=True)
     try:
         while not stop.wait(0.5):
             pass
@@ -91,6 +66,24 @@ def cmd_analysis_service(args) -> int:
     service.close()
     session.close()
     return 0
+
+
+def cmd_platform(args) -> int:
+    from .platform_link import PlatformServer
+
+    _, plan, _, _ = _load(args.plan)
+    return _serve(args, lambda z: PlatformServer(z, args.station, plan.platform, plan.timing.tick_rate_hz),
+                  f"platform ready: station {args.station}, delay {plan.platform.delay_s * 1000:.0f} ms")
+
+
+def cmd_analysis_service(args) -> int:
+    from .analysis.service import AnalysisService
+
+    grid, c_values = parse_grid(args.grid), parse_c_values(args.c)
+    recordings = Path(args.recordings) if args.recordings else None
+    return _serve(args, lambda z: AnalysisService(z, args.station, Path(args.out), grid=grid, c_values=c_values,
+                                                  log=lambda m: print(m, flush=True), recordings=recordings),
+                  f"analysis service ready: station {args.station}, reports in {Path(args.out).resolve()}")
 
 
 def announcer(station: str, endpoint: str | None = None, config_file: str | None = None):

@@ -11,13 +11,10 @@ non-interactively; otherwise :mod:`hoexp.console_tui` shows it in a Textual term
 from __future__ import annotations
 
 import json
-import os
 import signal
 import subprocess
 import sys
-import threading
 import time
-from dataclasses import replace
 from pathlib import Path
 
 from .errors import HoexpError

@@ -1,7 +1,6 @@
 """The analysis service as its own process: a run recorded while it runs is summarised over zenoh."""
 
 import json
-import socket
 import subprocess
 import sys
 import threading
@@ -9,19 +8,17 @@ import time
 
 import pytest
 
+from conftest import free_port
+
 from hoexp.commands import announcer, headless_session
 from hoexp.transport import key, open_session
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 @pytest.fixture()
 def endpoint():
-    return f"tcp/127.0.0.1:{_free_port()}"
+    return f"tcp/127.0.0.1:{free_port()}"
 
 
 def _start_service(endpoint, out):

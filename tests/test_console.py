@@ -2,7 +2,6 @@
 
 import asyncio
 import json
-import socket
 import subprocess
 import sys
 import time
@@ -13,18 +12,14 @@ from hoexp.console_tui import ConsoleApp
 from hoexp.plan import load_plan
 from hoexp.recording import read_run
 
-from conftest import PLANS
+from conftest import PLANS, free_port
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 @pytest.mark.slow
 def test_console_auto_runs_the_smoke_plan_in_real_time(tmp_path):
-    endpoint = f"tcp/127.0.0.1:{_free_port()}"
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
     proc = subprocess.run([sys.executable, "-m", "hoexp", "console", str(PLANS / "smoke.yaml"), "--auto",
                            "--recordings", str(tmp_path), "--endpoint", endpoint],
                           capture_output=True, text=True, timeout=600)
@@ -45,7 +40,7 @@ def test_console_auto_runs_the_smoke_plan_in_real_time(tmp_path):
 
 def test_tui_starts_and_records_a_run_by_key(tmp_path):
     plan_path = PLANS / "smoke.yaml"
-    app = ConsoleApp(plan_path, load_plan(plan_path), "2", tmp_path, f"tcp/127.0.0.1:{_free_port()}", "lab",
+    app = ConsoleApp(plan_path, load_plan(plan_path), "2", tmp_path, f"tcp/127.0.0.1:{free_port()}", "lab",
                      ["--clock", "fast", "--platform", "model", "--pilot", "model"], start_platform=False)
 
     async def drive():
@@ -76,7 +71,7 @@ def test_loop_process_with_display_records_a_run(tmp_path):
     env = dict(__import__("os").environ, SDL_VIDEODRIVER="dummy")
     proc = subprocess.run([sys.executable, "-m", "hoexp", "run", "smoke", "--subject", "1", "--condition", "C3",
                            "--kind", "training", "--index", "1", "--recordings", str(tmp_path), "--clock", "fast",
-                           "--platform", "model", "--display", "--endpoint", f"tcp/127.0.0.1:{_free_port()}"],
+                           "--platform", "model", "--display", "--endpoint", f"tcp/127.0.0.1:{free_port()}"],
                           capture_output=True, text=True, timeout=120, env=env)
     assert proc.returncode == 0, proc.stderr
     out = json.loads(proc.stdout.strip().splitlines()[-1])

@@ -3,7 +3,6 @@
 import json
 import re
 import shlex
-import socket
 import subprocess
 import sys
 import time
@@ -14,15 +13,11 @@ import yaml
 
 from hoexp.cli import build_parser
 
-from conftest import ROOT
+from conftest import ROOT, free_port
 
 DOCKER = ROOT / "docker"
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 @pytest.fixture(scope="module")
@@ -95,7 +90,7 @@ def _client_config(tmp_path, port) -> Path:
 def test_router_access_control_allows_only_hoexp_keys(tmp_path):
     import zenoh
 
-    port = _free_port()
+    port = free_port()
     router = _router(port)
     client = zenoh.open(zenoh.Config.from_file(str(_client_config(tmp_path, port))))
     got = []
@@ -113,7 +108,7 @@ def test_services_run_on_the_host_with_the_same_configs(tmp_path, compose):
     """The platform and the analysis service as compose starts them, against a host router."""
     import zenoh
 
-    port = _free_port()
+    port = free_port()
     router = _router(port)
     cfg = str(_client_config(tmp_path, port))
     procs = []
@@ -142,7 +137,7 @@ def test_analyze_on_an_existing_dask_cluster(tmp_path):
     from hoexp.commands import headless_session
 
     headless_session("smoke", "1", str(tmp_path / "rec"), log=lambda s: None)
-    port = _free_port()
+    port = free_port()
     dask = Path(sys.executable).parent / "dask"
     sched = subprocess.Popen([str(dask), "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
@@ -166,5 +161,5 @@ def test_unreachable_scheduler_is_a_clear_error(tmp_path):
 
     headless_session("smoke", "1", str(tmp_path / "rec"), log=lambda s: None)
     out = subprocess.run([sys.executable, "-m", "hoexp", "analyze", str(tmp_path / "rec"), "--out", str(tmp_path / "r"),
-                          "--scheduler", f"tcp://127.0.0.1:{_free_port()}"], capture_output=True, text=True, timeout=120)
+                          "--scheduler", f"tcp://127.0.0.1:{free_port()}"], capture_output=True, text=True, timeout=120)
     assert out.returncode == 2 and "cannot reach the Dask scheduler" in out.stderr and "Traceback" not in out.stderr

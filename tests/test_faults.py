@@ -1,18 +1,14 @@
 """Faults with real processes, and inputs that must be refused clearly (issue 7)."""
 
 import json
-import os
 import signal
-import socket
 import subprocess
 import sys
 import threading
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
 
 from hoexp.commands import headless_session
 from hoexp.errors import HoexpError
@@ -20,25 +16,11 @@ from hoexp.paths import check_recordings_folder
 from hoexp.recording import read_run
 from hoexp.transport import open_session
 
-from conftest import PLANS
+from conftest import free_port
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
-@pytest.fixture()
-def short_plan(tmp_path):
-    data = yaml.safe_load((PLANS / "smoke.yaml").read_text())
-    data["name"] = "rt_short"
-    data["timing"] = {"tick_rate_hz": 100, "measurement_window_s": 2.56, "run_in_s": 1.0, "fade_in_s": 0.5}
-    data["training"] = {"min_runs": 1, "max_runs": 1, "consistency_runs": 1, "max_relative_spread": 0.5,
-                        "measurement_runs": 1}
-    path = tmp_path / "rt_short.yaml"
-    path.write_text(yaml.safe_dump(data))
-    return path
 
 
 def _platform(plan, endpoint):
@@ -49,7 +31,7 @@ def _platform(plan, endpoint):
 
 
 def test_platform_killed_and_restarted_mid_session(tmp_path, short_plan):
-    endpoint = f"tcp/127.0.0.1:{_free_port()}"
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
     zs = open_session(endpoint)  # the session's process is the station's router
     procs = [_platform(short_plan, endpoint)]
     target = tmp_path / "rec/rt_short/1/C3/training-01.mcap"
@@ -85,7 +67,7 @@ def test_platform_killed_and_restarted_mid_session(tmp_path, short_plan):
 def test_analysis_service_killed_while_analysing_finishes_after_restart(tmp_path):
     rec, out = tmp_path / "rec", tmp_path / "live"
     headless_session("smoke", "1", str(rec), log=lambda s: None)
-    endpoint = f"tcp/127.0.0.1:{_free_port()}"
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
     cmd = [sys.executable, "-m", "hoexp", "analysis-service", "--out", str(out), "--recordings", str(rec),
            "--endpoint", endpoint]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
@@ -128,7 +110,7 @@ def test_unwritable_or_full_recordings_folder_fails_before_a_run(tmp_path):
 def test_absent_router_is_a_clear_error_without_hang(tmp_path):
     cfg = tmp_path / "client.json5"
     cfg.write_text('{mode: "client", connect: {endpoints: ["tcp/127.0.0.1:%d"]}, '
-                   'scouting: {multicast: {enabled: false}, gossip: {enabled: false}}}' % _free_port())
+                   'scouting: {multicast: {enabled: false}, gossip: {enabled: false}}}' % free_port())
     t0 = time.monotonic()
     proc = subprocess.run([sys.executable, "-m", "hoexp", "platform", "smoke", "--zenoh-config", str(cfg)],
                           capture_output=True, text=True, timeout=60)

@@ -1,7 +1,6 @@
 """Property-based tests of what users and files feed in: plans, names, recordings (hypothesis)."""
 
 import copy
-from pathlib import Path
 
 import pytest
 import yaml

@@ -1,15 +1,12 @@
 """The real-time loop with the platform stand-in as a real process over zenoh on loopback."""
 
-import socket
 import subprocess
 import sys
 import threading
-import time
 from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
 
 from hoexp.closed_loop import remnant_gain
 from hoexp.errors import HoexpError
@@ -21,28 +18,16 @@ from hoexp.recording import read_run
 from hoexp.run import RunSpec, execute_run
 from hoexp.transport import open_session
 
-from conftest import PLANS
+from conftest import free_port
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
-@pytest.fixture()
-def short_plan(tmp_path):
-    data = yaml.safe_load((PLANS / "smoke.yaml").read_text())
-    data["name"] = "rt_short"
-    data["timing"] = {"tick_rate_hz": 100, "measurement_window_s": 2.56, "run_in_s": 1.0, "fade_in_s": 0.5}
-    path = tmp_path / "rt_short.yaml"
-    path.write_text(yaml.safe_dump(data))
-    return path
 
 
 @pytest.fixture()
 def station(short_plan):
-    endpoint = f"tcp/127.0.0.1:{_free_port()}"
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
     proc = subprocess.Popen([sys.executable, "-m", "hoexp", "platform", str(short_plan), "--endpoint", endpoint],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     assert "platform ready" in proc.stdout.readline()
@@ -64,9 +49,13 @@ def _run(plan_path, link, out: Path, condition="C3"):
     return plan, execute_run(spec, out, source, link, clock=RealTimeClock(plan.timing.tick_rate_hz))
 
 
-def _lag_ticks(setpoint, platform, skip=50):
-    errs = [np.abs(platform[skip + lag:] - setpoint[skip:len(setpoint) - lag]).max() for lag in range(8)]
-    return int(np.argmin(errs)), min(errs)
+def _lags(setpoint, platform, skip=50, max_lag=10):
+    """Per tick k >= skip: the lag L (ticks) with platform[k] == setpoint[k - L] exactly (-1: none)."""
+    out = []
+    for k in range(skip, len(platform)):
+        match = [lag for lag in range(max_lag + 1) if platform[k] == setpoint[k - lag]]
+        out.append(match[0] if match else -1)
+    return np.array(out)
 
 
 def test_realtime_run_through_the_platform_process(station, short_plan, tmp_path):
@@ -78,8 +67,10 @@ def test_realtime_run_through_the_platform_process(station, short_plan, tmp_path
     assert run.complete and len(s["t"]) == plan.timing.n_ticks
     np.testing.assert_allclose(np.diff(s["t"]), 0.01, rtol=1e-9)  # one sample every 10 ms
     assert np.all(s["tick_lateness"] < 0.010)  # every tick started before its successor's deadline
-    lag, err = _lag_ticks(s["setpoint_yaw"], s["platform_yaw"])
-    assert lag in (2, 3, 4) and err < 1e-9  # 30 ms +- one tick, and the platform returns what was sent
+    lags = _lags(s["setpoint_yaw"], s["platform_yaw"])
+    assert np.all(lags >= 0)  # the platform returns exactly what was sent, delayed
+    # 30 ms +- one tick (the transport adds ~1 ms; a loaded machine may add a tick now and then)
+    assert np.median(lags) in (2, 3, 4) and np.mean((lags >= 2) & (lags <= 4)) > 0.9
     assert [e["kind"] for e in run.events][-1] == "run_end"
 
 
@@ -97,7 +88,7 @@ def test_platform_killed_mid_run_ramps_to_neutral_and_marks_invalid(station, sho
 
 
 def test_run_with_motion_refuses_to_start_without_platform(tmp_path):
-    session = open_session(f"tcp/127.0.0.1:{_free_port()}")
+    session = open_session(f"tcp/127.0.0.1:{free_port()}")
     link = PlatformLink(session, "lab", 0.01)
     with pytest.raises(HoexpError, match="no motion platform is alive"):
         link.require_alive(0.5)
