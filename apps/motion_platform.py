@@ -1,4 +1,4 @@
-"""The motion-platform stand-in: ``python apps/platform.py ...`` is ``hoexp platform ...``.
+"""The motion-platform stand-in: ``python apps/motion_platform.py ...`` is ``hoexp platform ...``.
 
 Thin wiring: everything lives in the hoexp package.
 """
