@@ -7,6 +7,7 @@ from pathlib import Path
 
 from .errors import HoexpError
 from .plan import load_plan, plan_sha256, resolve_plan_path
+from .montecarlo.cli import cmd_montecarlo  # noqa: F401  (dispatched by name)
 from .station_commands import cmd_console, cmd_run  # noqa: F401  (dispatched by name)
 
 
@@ -21,9 +22,11 @@ def add_more_commands(sub) -> None:
     p.add_argument("--c", default=None, help="c values for the tables, e.g. 1,3,5,10 (default: the plan's)")
     p.add_argument("--no-progress", action="store_true")
 
+    from .montecarlo.cli import add_montecarlo_command
     from .station_commands import add_station_commands
 
     add_station_commands(sub, _zenoh_args)
+    add_montecarlo_command(sub)
 
     p = sub.add_parser("platform", help="the motion-platform stand-in process (30 ms delay) on zenoh")
     p.add_argument("plan", help="plan whose platform section to apply (delay, actuator, limits)")
