@@ -10,6 +10,7 @@
 from __future__ import annotations
 
 import csv
+import json
 import math
 from collections import defaultdict
 from dataclasses import dataclass
@@ -20,7 +21,7 @@ import numpy as np
 from ..analysis.report import C_SWEEP
 from .study import SELECTED_C
 
-__all__ = ["Curve", "curves", "write_fig9", "write_realizations", "FIG9_COLUMNS", "critical_c_quartiles"]
+__all__ = ["Curve", "curves", "read_folder", "write_fig9", "write_realizations", "FIG9_COLUMNS", "critical_c_quartiles"]
 
 FIG9_COLUMNS = ["condition", "f_n", "c", "output_response_fraction", "mean_vaf"]
 
@@ -60,6 +61,17 @@ def curves(results: list[dict]) -> dict[tuple[str, float], Curve]:
             mean_vaf = np.nanmean(vaf, axis=0) if np.isfinite(vaf).any() else np.full(C_SWEEP.size, np.nan)
         out[key] = Curve(C_SWEEP.copy(), resp.mean(axis=0), mean_vaf, len(items))
     return out
+
+
+def read_folder(out, seed: int | None = None) -> list[dict]:
+    """Every stored result of a study folder (optionally of one seed), sorted like a study's.
+
+    Unlike :func:`hoexp.montecarlo.study.load_results` this needs no :class:`StudySpec`:
+    handy to compare finished studies (e.g. two values of Kc) after the fact.
+    """
+    pattern = f"r*_s{int(seed)}.json" if seed is not None else "r*_s*.json"
+    results = [json.loads(p.read_text(encoding="utf-8")) for p in Path(out).glob(f"results/*/*/{pattern}")]
+    return sorted(results, key=lambda r: (r["condition"], r["f_n"], r["seed"], r["realization"]))
 
 
 def _num(v: float, digits: int = 6) -> str:
