@@ -27,6 +27,9 @@ def _session_parser(sub) -> None:
                    help="with --clock realtime: run the wall-clock schedule this many times faster (demos, tests)")
     p.add_argument("--platform", choices=["model", "zenoh"], default="model",
                    help="model: the platform model in-process; zenoh: the `hoexp platform` process")
+    p.add_argument("--rerun", nargs="?", const="spawn", default=None, metavar="ADDR_OR_DIR",
+                   help="stream each run live to rerun: spawn a viewer (no value), connect to ADDR, or save .rrd "
+                        "files into a folder")
     p.add_argument("--no-announce", action="store_true",
                    help="do not announce closed recordings on zenoh (for the analysis service)")
     from .commands import _zenoh_args

@@ -8,6 +8,7 @@ from pathlib import Path
 from .errors import HoexpError
 from .plan import load_plan, plan_sha256, resolve_plan_path
 from .montecarlo.cli import cmd_montecarlo  # noqa: F401  (dispatched by name)
+from .replay_cli import cmd_replay  # noqa: F401  (dispatched by name)
 from .station_commands import cmd_console, cmd_run  # noqa: F401  (dispatched by name)
 
 
@@ -23,10 +24,12 @@ def add_more_commands(sub) -> None:
     p.add_argument("--no-progress", action="store_true")
 
     from .montecarlo.cli import add_montecarlo_command
+    from .replay_cli import add_replay_command
     from .station_commands import add_station_commands
 
     add_station_commands(sub, _zenoh_args)
     add_montecarlo_command(sub)
+    add_replay_command(sub)
 
     p = sub.add_parser("platform", help="the motion-platform stand-in process (30 ms delay) on zenoh")
     p.add_argument("plan", help="plan whose platform section to apply (delay, actuator, limits)")
@@ -161,9 +164,31 @@ def _load(plan_arg: str):
     return path, plan, path.read_text(encoding="utf-8"), plan_sha256(path)
 
 
+def live_factory(target: str | None):
+    """``--rerun`` target -> a per-run factory of live rerun sinks (None: no live view).
+
+    ``spawn`` starts a viewer on 127.0.0.1; an address (``rerun+http://...``) connects to one;
+    anything else is a folder to save one ``<run-id>.rrd`` per run into.
+    """
+    if not target:
+        return None
+    from .replay_live import RerunLiveSink
+
+    def make(spec):
+        if target == "spawn":
+            return RerunLiveSink.for_spec(spec, spawn=True)
+        if target.startswith(("rerun", "http")):
+            return RerunLiveSink.for_spec(spec, connect=target)
+        folder = Path(target)
+        folder.mkdir(parents=True, exist_ok=True)
+        return RerunLiveSink.for_spec(spec, save=folder / f"{spec.subject}_{spec.condition}_{spec.run_id}.rrd")
+
+    return make
+
+
 def headless_session(plan_arg: str, subject: str, recordings: str, *, clock: str = "fast", f_n=None,
                      speed: float = 1.0, on_run_closed=None, log=print, platform: str = "model",
-                     zenoh_session=None, station: str = "lab"):
+                     zenoh_session=None, station: str = "lab", rerun: str | None = None):
     """Build and run a session with the simulated pilot and the in-process platform model."""
     from .closed_loop import remnant_gain
     from .inputs import ModelPilotSource
@@ -204,6 +229,7 @@ def headless_session(plan_arg: str, subject: str, recordings: str, *, clock: str
                       make_source=lambda c: ModelPilotSource(plan, c, k_n=k_n[c]),
                       make_platform=make_platform,
                       make_clock=make_clock, clock_name=clock, on_run_closed=on_run_closed, log=log,
+                      make_live=live_factory(rerun),
                       extra={"pilot": "model", "f_n": f_n, "k_n": k_n})
     t0 = time.perf_counter()
     session.run()
@@ -219,7 +245,7 @@ def cmd_session(args) -> int:
         zsession = open_session(args.endpoint, args.zenoh_config)
     session, wall = headless_session(args.plan, args.subject, args.recordings, clock=args.clock, f_n=args.f_n,
                                      speed=args.speed, on_run_closed=announce, platform=args.platform,
-                                     zenoh_session=zsession, station=args.station)
+                                     zenoh_session=zsession, station=args.station, rerun=args.rerun)
     print()
     print(session.summary())
     print(f"\nrecordings: {session.session_dir}")

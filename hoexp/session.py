@@ -181,13 +181,15 @@ class Session:
     make_clock : callable() -> clock
     on_run_closed : callable(RunResult, RunSpec), optional
         Called after each file is closed (for example to announce it on zenoh).
+    make_live : callable(RunSpec) -> on_tick sink with ``close()``, optional
+        A live view per run (e.g. :class:`hoexp.replay_live.RerunLiveSink`).
     log : callable(str)
         Where progress lines go (printed by the CLI).
     """
 
     def __init__(self, plan: Plan, plan_yaml: str, plan_sha256: str, subject: str, recordings: Path, *,
                  make_source, make_platform, make_clock, clock_name: str = "fast", on_run_closed=None,
-                 log=print, extra: dict | None = None):
+                 log=print, extra: dict | None = None, make_live=None):
         check_name("subject id", subject)
         self.order = plan.condition_order(subject)
         self.plan, self.plan_yaml, self.plan_sha256 = plan, plan_yaml, plan_sha256
@@ -196,6 +198,7 @@ class Session:
         self.make_source, self.make_platform, self.make_clock = make_source, make_platform, make_clock
         self.clock_name = clock_name
         self.on_run_closed = on_run_closed
+        self.make_live = make_live
         self.log = log
         self.extra = extra or {}
         self.session_dir = run_folder(self.recordings, plan.name, subject, self.order[0]).parent
@@ -217,8 +220,13 @@ class Session:
         spec = self._spec(nxt.condition, nxt.kind, nxt.index, nxt.attempt)
         path = run_folder(self.recordings, self.plan.name, self.subject, nxt.condition) / f"{spec.run_id}.mcap"
         self._journal("run_start", condition=nxt.condition, run_id=spec.run_id, path=str(path), why=nxt.why)
-        result = execute_run(spec, path, self.make_source(nxt.condition), self.make_platform(nxt.condition),
-                             clock=self.make_clock())
+        live = self.make_live(spec) if self.make_live else None
+        try:
+            result = execute_run(spec, path, self.make_source(nxt.condition), self.make_platform(nxt.condition),
+                                 clock=self.make_clock(), on_tick=live)
+        finally:
+            if live is not None:
+                live.close()
         self._journal("run_end", condition=nxt.condition, run_id=spec.run_id, status=result.status,
                       reason=result.reason, rms_e_deg=result.rms_e_deg)
         if self.on_run_closed is not None:

@@ -40,6 +40,8 @@ class StationOptions:
     joystick_index: int = 0
     joystick_axis: int = 0
     invert: bool = False
+    rerun: str | None = None
+    """Live rerun view: 'spawn', a viewer address, or a folder for .rrd files (None: off)."""
     countdown_s: float = 3.0
     """With a display: 'get ready' countdown before the run and RMS feedback after it, s."""
 
@@ -70,9 +72,12 @@ class StatusPublisher:
         self.max_late = 0.0
         self.overruns = 0
         self.display = None
+        self.live = None
 
     def __call__(self, s) -> None:
         self.max_late = max(self.max_late, s.tick_lateness)
+        if self.live is not None:
+            self.live(s)
         if self.display is not None:
             self.display.update(s.e, s.f_t, s.x)
         if self.pub is None or s.k % self.every:
@@ -116,6 +121,10 @@ def run_one(plan_path: Path, plan: Plan, text: str, sha: str, subject: str, nxt:
                    extra={"pilot": opts.pilot, "f_n": f_n, "platform": opts.platform, "station": opts.station})
     path = run_folder(recordings, plan.name, subject, nxt.condition) / f"{spec.run_id}.mcap"
     status = StatusPublisher(zsession, opts.station, spec.run_id, nxt.condition, link)
+    if opts.rerun:
+        from .commands import live_factory
+
+        status.live = live_factory(opts.rerun)(spec)
     render = None
     if opts.display:
         from .pfd import PrimaryFlightDisplay, RenderLoop, open_window
@@ -145,6 +154,8 @@ def run_one(plan_path: Path, plan: Plan, text: str, sha: str, subject: str, nxt:
             render.stop()
         if link is not None:
             link.close()
+        if status.live is not None:
+            status.live.close()
     out = dict(path=str(path), run_id=spec.run_id, condition=nxt.condition, run_kind=nxt.kind, subject=subject,
                plan=plan.name)
     if result is None:

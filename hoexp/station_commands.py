@@ -41,6 +41,8 @@ def _loop_options(p, pilot_default="model") -> None:
     p.add_argument("--joystick", type=int, default=0, help="joystick device index")
     p.add_argument("--axis", type=int, default=0, help="joystick axis (the roll axis of the sidestick)")
     p.add_argument("--invert", action="store_true")
+    p.add_argument("--rerun", nargs="?", const="spawn", default=None, metavar="ADDR_OR_DIR",
+                   help="stream the run live to rerun: spawn a viewer, connect to ADDR, or save .rrd into a folder")
 
 
 def _opts(args):
@@ -48,7 +50,7 @@ def _opts(args):
 
     return StationOptions(clock=args.clock, speed=args.speed, platform=args.platform, pilot=args.pilot or "model",
                           display=args.display, station=args.station, f_n=args.f_n, joystick_index=args.joystick,
-                          joystick_axis=args.axis, invert=args.invert)
+                          joystick_axis=args.axis, invert=args.invert, rerun=args.rerun)
 
 
 def cmd_run(args) -> int:
@@ -85,6 +87,8 @@ def cmd_console(args) -> int:
                  "--joystick", str(args.joystick), "--axis", str(args.axis)]
     if args.invert:
         loop_args.append("--invert")
+    if args.rerun:
+        loop_args += ["--rerun", args.rerun]
     if args.display:
         loop_args.append("--display")
     if args.f_n is not None:

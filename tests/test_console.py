@@ -25,8 +25,10 @@ def test_console_auto_runs_the_smoke_plan_in_real_time(tmp_path):
                           capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert proc.stdout.count("[completed]") == 6
-    files = sorted((tmp_path / "smoke" / "1").rglob("*.mcap"))
-    assert len(files) == 6
+    from hoexp.session import session_progress
+
+    progress, nxt = session_progress(load_plan(PLANS / "smoke.yaml"), "1", tmp_path)
+    assert nxt is None and all(len(p.training_rms) == 1 and len(p.measurement_rms) == 2 for p in progress)
     c3 = read_run(tmp_path / "smoke/1/C3/measurement-02.mcap")
     assert c3.complete and c3.metadata["clock"] == "realtime"
     end = [e for e in c3.events if e["kind"] == "run_end"][0]

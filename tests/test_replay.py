@@ -344,3 +344,16 @@ def test_spawned_viewer_on_loopback_receives_the_run(run_file, tmp_path, monkeyp
             proc.wait(10)
         xvfb.terminate()
         xvfb.wait(10)
+
+
+def test_session_streams_each_run_live_with_rerun_flag(tmp_path):
+    """`hoexp session ... --rerun DIR`: one live .rrd per run, as many tick rows as the recording."""
+    from hoexp.commands import headless_session
+
+    headless_session("smoke", "2", str(tmp_path / "rec"), rerun=str(tmp_path / "live"), log=lambda s: None)
+    files = sorted((tmp_path / "live").glob("*.rrd"))
+    assert [f.name for f in files][:1] == ["2_C0_measurement-01.rrd"] and len(files) == 6
+    entities = _temporal(tmp_path / "live" / "2_C3_measurement-02.rrd")
+    run = read_run(tmp_path / "rec/smoke/2/C3/measurement-02.mcap")
+    assert entities["/signals/e"]["rows"] == run.n_ticks
+    assert max(entities["/signals/e"]["t"]) == pytest.approx(run.signals["t"][-1])
