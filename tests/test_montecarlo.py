@@ -10,15 +10,27 @@ import pytest
 from hoexp.analysis import ArxGrid
 from hoexp.analysis.report import C_SWEEP
 from hoexp.errors import HoexpError
-from hoexp.montecarlo import (compare, experiment_curves, load_results, make_spec, montecarlo, pearson_r2,
-                              r_squared, realization_seed, result_path, run_block, run_study, simulate_block,
-                              with_kc)
+from hoexp.montecarlo import (
+    compare_with_experiment,
+    experiment_curves,
+    load_results,
+    make_spec,
+    montecarlo,
+    pearson_r2,
+    r_squared,
+    realization_seed,
+    result_path,
+    run_block,
+    run_study,
+    simulate_block,
+    with_kc,
+)
 from hoexp.montecarlo.cli import add_montecarlo_command, cmd_montecarlo
 from hoexp.montecarlo.compare import best_f_n
 from hoexp.montecarlo.study import plan_fingerprint
 from hoexp.montecarlo.summary import FIG9_COLUMNS, Curve
 
-SMALL = ArxGrid(n_a=range(1, 4), n_be=range(1, 4), n_ke=range(0, 10), n_bx=range(0, 3), n_kx=range(0, 6))
+SMALL = ArxGrid(n_a=range(1, 4), n_be=range(1, 4), n_ke=range(10), n_bx=range(3), n_kx=range(6))
 TIMING = ("identify_s", "simulate_s")
 
 
@@ -171,7 +183,7 @@ def test_r_squared_against_hand_computed_reference():
     sim = {("C0", 0.1): Curve(c, s, c, 10), ("C0", 0.2): Curve(c, y, c, 10), ("C3", 0.1): Curve(c, y, c, 10),
            ("C3", 0.2): Curve(c, s, c, 10), ("P0", 0.1): Curve(c, y, c, 10)}
     exp = {"C0": dict(curve=Curve(c, y, c, 5)), "C3": dict(curve=Curve(c, y, c, 5))}
-    rows = compare(sim, exp)
+    rows = compare_with_experiment(sim, exp)
     assert {(r["condition"], r["f_n"]) for r in rows} == {("C0", 0.1), ("C0", 0.2), ("C3", 0.1), ("C3", 0.2)}
     best = {r["condition"]: r["f_n"] for r in rows if r["best"]}
     assert best == {"C0": 0.2, "C3": 0.1}

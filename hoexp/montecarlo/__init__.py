@@ -17,20 +17,34 @@ run_study, load_results
     The computation (Dask or in-process) and the stored per-realization results.
 simulate_block, realization_seed, with_kc
     The batched closed-loop simulation, per-realization seeds, the Kc override.
-experiment_curves, r_squared, compare
+experiment_curves, r_squared, compare_with_experiment
     Experiment curves from recordings and the coefficient of determination.
 """
 
-from .compare import best_f_n, compare, experiment_curves, pearson_r2, r_squared
+from .compare import (
+                    best_f_n,
+                    compare_with_experiment,
+                    experiment_curves,
+                    pearson_r2,
+                    r_squared,
+)
 from .report import Report, montecarlo, write_report
 from .simulate import WindowSignals, realization_seed, simulate_block, with_kc
-from .study import (DEFAULT_F_NS, SELECTED_C, StudyRun, StudySpec, load_results, make_spec, missing_realizations,
-                    result_path, run_block, run_study)
+from .study import (
+                    DEFAULT_F_NS,
+                    SELECTED_C,
+                    StudyRun,
+                    StudySpec,
+                    load_results,
+                    make_spec,
+                    missing_realizations,
+                    result_path,
+                    run_block,
+                    run_study,
+)
 from .summary import Curve, curves
 
-__all__ = [
-    "make_spec", "StudySpec", "montecarlo", "Report", "write_report", "run_study", "StudyRun", "run_block",
-    "load_results", "missing_realizations", "result_path", "simulate_block", "WindowSignals", "realization_seed",
-    "with_kc", "experiment_curves", "r_squared", "pearson_r2", "compare", "best_f_n", "curves", "Curve",
-    "DEFAULT_F_NS", "SELECTED_C",
-]
+__all__ = ["DEFAULT_F_NS", "SELECTED_C", "Curve", "Report", "StudyRun", "StudySpec", "WindowSignals", "best_f_n",
+    "compare_with_experiment", "curves", "experiment_curves", "load_results", "make_spec", "missing_realizations",
+    "montecarlo", "pearson_r2", "r_squared", "realization_seed", "result_path", "run_block", "run_study",
+    "simulate_block", "with_kc", "write_report"]

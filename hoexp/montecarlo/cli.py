@@ -33,7 +33,8 @@ def add_montecarlo_command(subparsers) -> None:
                    help="controlled-element gain Kc (default: the plan's controlled_element.gain_kc)")
     p.add_argument("--grid", default=None, help="ARX order grid, e.g. 'n_a=1-7,n_be=1-8,n_ke=0-12,n_bx=0-5,n_kx=0-9' "
                    "(default: the plan's, 43,680 models for the paper plan)")
-    p.add_argument("--block-size", type=int, default=20, help="realizations simulated as one batch per task (default 20)")
+    p.add_argument("--block-size", type=int, default=20,
+                   help="realizations simulated as one batch per task (default 20)")
     p.add_argument("--workers", type=int, default=None,
                    help="local Dask workers (default: all cores; 0: run in this process without Dask)")
     p.add_argument("--scheduler", default=None, help="address of an existing Dask scheduler (default: a local cluster)")

@@ -29,7 +29,8 @@ from ..analysis.report import C_SWEEP, analyze_average, measurement_runs
 from ..errors import HoexpError, RecordingError
 from .summary import Curve
 
-__all__ = ["r_squared", "pearson_r2", "experiment_curves", "compare", "best_f_n", "write_r2", "format_r2_table"]
+__all__ = ["best_f_n", "compare_with_experiment", "experiment_curves", "format_r2_table", "pearson_r2", "r_squared",
+           "write_experiment", "write_r2"]
 
 
 def r_squared(simulation, experiment) -> float:
@@ -134,7 +135,7 @@ def experiment_curves(paths, grid, *, client=None) -> dict[str, dict]:
     return out
 
 
-def compare(sim: dict[tuple[str, float], Curve], experiment: dict[str, dict]) -> list[dict]:
+def compare_with_experiment(sim: dict[tuple[str, float], Curve], experiment: dict[str, dict]) -> list[dict]:
     """r^2 and Pearson r^2 of every simulated (condition, F_n) whose condition was recorded.
 
     Returns

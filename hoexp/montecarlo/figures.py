@@ -14,10 +14,10 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-from .summary import Curve  # noqa: E402
+from .summary import Curve
 
 __all__ = ["fig9", "fig9_kc"]
 

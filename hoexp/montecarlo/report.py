@@ -18,10 +18,22 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .compare import compare, experiment_curves, format_r2_table, write_experiment, write_r2
+from .compare import (
+    compare_with_experiment,
+    experiment_curves,
+    format_r2_table,
+    write_experiment,
+    write_r2,
+)
 from .figures import fig9
 from .study import StudyRun, StudySpec, load_results, run_study
-from .summary import critical_c_quartiles, curves, format_summary, write_fig9, write_realizations
+from .summary import (
+    critical_c_quartiles,
+    curves,
+    format_summary,
+    write_fig9,
+    write_realizations,
+)
 
 __all__ = ["Report", "montecarlo", "write_report"]
 
@@ -65,9 +77,12 @@ def write_report(spec: StudySpec, out, *, experiment: dict | None = None, run: S
     rep.files["fig9.csv"] = write_fig9(out / "fig9.csv", cmap)
     rep.files["realizations.csv"] = write_realizations(out / "realizations.csv", results)
     if experiment:
-        rep.r2 = compare(cmap, experiment)
+        rep.r2 = compare_with_experiment(cmap, experiment)
         rep.files["experiment.csv"] = write_experiment(out / "experiment.csv", experiment)
         rep.files["r2.csv"] = write_r2(out / "r2.csv", rep.r2)
+    else:  # the folder describes the last call: no comparison left from an earlier one
+        for name in ("experiment.csv", "r2.csv"):
+            (out / name).unlink(missing_ok=True)
     if cmap:
         desc = {c: spec.plan.conditions[c].description for c in spec.conditions}
         rep.files["fig9.png"] = fig9(cmap, out / "fig9.png", experiment=experiment, kc=spec.kc, descriptions=desc)

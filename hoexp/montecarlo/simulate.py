@@ -28,7 +28,7 @@ __all__ = ["WindowSignals", "f_n_key", "realization_seed", "simulate_block", "wi
 
 def f_n_key(f_n: float) -> int:
     """F_n in millionths: the identity of a noise level in seeds, file names and tables."""
-    return int(round(float(f_n) * 1e6))
+    return round(float(f_n) * 1e6)
 
 
 def condition_key(condition: str) -> int:

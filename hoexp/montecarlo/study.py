@@ -33,8 +33,8 @@ from ..errors import HoexpError
 from ..plan import Plan
 from .simulate import f_n_key, realization_seed, simulate_block
 
-__all__ = ["DEFAULT_F_NS", "SELECTED_C", "StudySpec", "StudyRun", "make_spec", "run_block", "run_study",
-           "load_results", "result_path", "missing_realizations"]
+__all__ = ["DEFAULT_F_NS", "SELECTED_C", "StudyRun", "StudySpec", "load_results", "make_spec",
+           "missing_realizations", "result_path", "run_block", "run_study"]
 
 DEFAULT_F_NS = (0.05, 0.1, 0.15, 0.2, 0.25, 0.3)
 """The paper's six noise intensity levels."""
@@ -157,7 +157,8 @@ def grid_dict(grid: ArxGrid) -> dict:
 
 def result_path(out, condition: str, f_n: float, realization: int, seed: int) -> Path:
     """Where one realization's result lives."""
-    return Path(out) / "results" / condition / f"fn{f_n_key(f_n) / 1e6:g}" / f"r{int(realization):04d}_s{int(seed)}.json"
+    name = f"r{int(realization):04d}_s{int(seed)}.json"
+    return Path(out) / "results" / condition / f"fn{f_n_key(f_n) / 1e6:g}" / name
 
 
 def _finite(v: float):

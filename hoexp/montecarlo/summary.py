@@ -21,7 +21,7 @@ import numpy as np
 from ..analysis.report import C_SWEEP
 from .study import SELECTED_C
 
-__all__ = ["Curve", "curves", "read_folder", "write_fig9", "write_realizations", "FIG9_COLUMNS", "critical_c_quartiles"]
+__all__ = ["FIG9_COLUMNS", "Curve", "critical_c_quartiles", "curves", "read_folder", "write_fig9", "write_realizations"]
 
 FIG9_COLUMNS = ["condition", "f_n", "c", "output_response_fraction", "mean_vaf"]
 
@@ -126,7 +126,8 @@ def critical_c_quartiles(results: list[dict]) -> dict[tuple[str, float], tuple[f
 def format_summary(curve_map: dict[tuple[str, float], Curve], quartiles) -> str:
     """Plain-text table: output-response percentage at c = 1, 3, 5, 10 and the median critical c."""
     idx = [int(np.argmin(np.abs(C_SWEEP - c))) for c in SELECTED_C]
-    head = "condition  F_n    n   " + "".join(f"H_px% c={c:<4g}" for c in SELECTED_C) + "  critical c (q25 / median / q75)"
+    head = ("condition  F_n    n   " + "".join(f"H_px% c={c:<4g}" for c in SELECTED_C)
+            + "  critical c (q25 / median / q75)")
     lines = [head]
     for (cond, f_n), cur in curve_map.items():
         q = quartiles.get((cond, f_n), (math.nan,) * 3)
