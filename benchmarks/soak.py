@@ -65,7 +65,7 @@ def main() -> None:
         def on_closed(result, spec):
             announce(result, spec)
             memory.append((result.run_id, result.status, rss_mib(), rss_mib(platform.pid), rss_mib(service.pid)))
-            print(f"{result.run_id}: {result.status}, loop {memory[-1][2]:.1f} MiB, platform {memory[-1][3]:.1f} MiB, "
+            print(f"{result.run_id}: {result.status}{' (' + result.reason + ')' if result.reason else ''}, loop {memory[-1][2]:.1f} MiB, platform {memory[-1][3]:.1f} MiB, "
                   f"service {memory[-1][4]:.1f} MiB", flush=True)
 
         t0 = time.perf_counter()
@@ -85,6 +85,8 @@ def main() -> None:
         print(f"service memory after its last result: {rss_mib(service.pid):.1f} MiB")
         platform.terminate()
         service.terminate()
+        platform.wait(timeout=20)
+        service.wait(timeout=20)
 
 
 if __name__ == "__main__":
