@@ -44,6 +44,14 @@ def dask_client(scheduler: str | None = None, n_workers: int | None = None):
     return Client(cluster)
 
 
+def close_client(client) -> None:
+    """Close a client and, if it started one, its local cluster."""
+    cluster = getattr(client, "cluster", None)
+    client.close()
+    if cluster is not None:
+        cluster.close()
+
+
 def _run_all(client, tasks, progress: bool, desc: str):
     from dask.distributed import as_completed
     from tqdm import tqdm
@@ -94,10 +102,7 @@ def analyze_paths(paths, out, *, scheduler: str | None = None, grid=None, c_valu
                 errors.append((f"{key[0]}/{key[1]}", value))
     finally:
         if own:
-            cluster = getattr(client, "cluster", None)
-            client.close()
-            if cluster is not None:
-                cluster.close()
+            close_client(client)
     write_report(out, runs, groups)
     if log:
         log(f"analysed {len(runs)} runs, {len(groups)} subject x condition averages"

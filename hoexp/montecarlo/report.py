@@ -119,8 +119,7 @@ def montecarlo(spec: StudySpec, out, *, experiment_paths=None, client=None, sche
             experiment = experiment_curves(experiment_paths, spec.grid, client=client)
     finally:
         if own:
-            cluster = getattr(client, "cluster", None)
-            client.close()
-            if cluster is not None:
-                cluster.close()
+            from ..analysis.pipeline import close_client
+
+            close_client(client)
     return write_report(spec, out, experiment=experiment, run=run)
