@@ -271,7 +271,9 @@ def cmd_demo(args) -> int:
         for g in result["groups"]:
             at = {s["c"]: s for s in g["selected"]}
             sel = at.get(5.0) or g["selected"][0]
-            print(f"  subject {g['subject']} {g['condition']}: critical c = {g['critical_c']}, at c = {sel['c']:g} "
+            cc = g["critical_c"]
+            cc = f"{cc:.3g}" if isinstance(cc, (int, float)) else str(cc)
+            print(f"  subject {g['subject']} {g['condition']}: critical c = {cc}, at c = {sel['c']:g} "
                   f"orders (n_a,n_be,n_bx,n_ke,n_kx) = ({sel['n_a']},{sel['n_be']},{sel['n_bx']},{sel['n_ke']},"
                   f"{sel['n_kx']}), VAF {sel['VAF']:.1f} %, output response: {'yes' if sel['has_output_response'] else 'no'}")
         print(f"report: {report.resolve()}")
