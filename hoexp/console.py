@@ -20,7 +20,8 @@ from pathlib import Path
 from .errors import HoexpError
 from .paths import check_name, run_folder
 from .plan import Plan
-from .session import NextRun, session_progress
+from .run import parse_run_id
+from .session import NextRun, scan_condition, session_progress
 from .transport import decode_json, key, open_session
 
 
@@ -122,11 +123,10 @@ class ConsoleController:
         """The slot of the last run again, as its next attempt."""
         if self.last is None:
             return None
-        _, nxt = self.progress()
+        kind, index, _ = parse_run_id(self.last["run_id"])
         folder = run_folder(self.recordings, self.plan.name, self.subject, self.last["condition"])
-        kind, index = self.last["run_kind"], int(self.last["run_id"].split("-")[1])
-        attempts = len(list(folder.glob(f"{kind}-{index:02d}.mcap"))) + len(list(folder.glob(f"{kind}-{index:02d}-a*.mcap")))
-        attempts -= len(list(folder.glob(f"{kind}-{index:02d}*.recovered.mcap")))
+        slot = scan_condition(folder, self.log).get((kind, index))
+        attempts = len(slot.attempts) if slot else 0
         return NextRun(self.last["condition"], kind, index, attempts + 1, "repeated by the operator")
 
     def wait_run(self) -> dict:

@@ -10,6 +10,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import re
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -25,6 +26,20 @@ from .sample import TickSample
 from .tick import TrackingLoop
 
 RUN_KINDS = ("training", "measurement")
+RUN_ID = re.compile(r"^(training|measurement)-(\d{2,})(?:-a(\d+))?$")
+"""A run id: its slot (kind and 1-based index) and, from the second attempt on, ``-a<attempt>``."""
+
+
+def run_id(kind: str, index: int, attempt: int = 1) -> str:
+    """``training-03``, ``measurement-02-a2``: the file stem of one attempt at one slot."""
+    base = f"{kind}-{index:02d}"
+    return base if attempt == 1 else f"{base}-a{attempt}"
+
+
+def parse_run_id(text: str) -> tuple[str, int, int] | None:
+    """(kind, index, attempt) of a run id, or None if `text` is not one."""
+    m = RUN_ID.match(text)
+    return (m.group(1), int(m.group(2)), int(m.group(3) or 1)) if m else None
 FROZEN_STICK_S = 10.0
 """A stick value repeated exactly for longer than this (s) flags the run: a frozen device."""
 
@@ -49,8 +64,7 @@ class RunSpec:
 
     @property
     def run_id(self) -> str:
-        base = f"{self.kind}-{self.index:02d}"
-        return base if self.attempt == 1 else f"{base}-a{self.attempt}"
+        return run_id(self.kind, self.index, self.attempt)
 
     @property
     def seed(self) -> int:

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import json
 import math
-import re
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -21,7 +20,7 @@ from .errors import HoexpError, RecordingError
 from .paths import check_name, check_recordings_folder, run_folder
 from .plan import Plan, Training
 from .recording import read_run, recover
-from .run import RunResult, RunSpec, execute_run
+from .run import RunResult, RunSpec, execute_run, parse_run_id, run_id
 
 
 def is_consistent(rms: list[float], rule: Training) -> bool:
@@ -54,7 +53,6 @@ class SlotState:
     """The completed run of this slot (its latest completed attempt), if any."""
 
 
-_ATTEMPT = re.compile(r"^(training|measurement)-(\d{2,})(?:-a(\d+))?\.mcap$")
 _STATUS_CACHE: dict[tuple, tuple] = {}
 
 
@@ -76,9 +74,9 @@ def scan_condition(folder: Path, log=None) -> dict[tuple[str, int], SlotState]:
         return slots
     attempts = []
     for path in folder.iterdir():
-        m = _ATTEMPT.match(path.name)
-        if m:
-            attempts.append((m.group(1), int(m.group(2)), int(m.group(3) or 1), path))
+        parsed = parse_run_id(path.name[:-5]) if path.name.endswith(".mcap") else None
+        if parsed:
+            attempts.append((*parsed, path))
     for kind, index, _attempt, path in sorted(attempts):
         slot = slots.setdefault((kind, index), SlotState(kind, index))
         slot.attempts.append(path)
@@ -113,8 +111,7 @@ class NextRun:
 
     @property
     def run_id(self) -> str:
-        base = f"{self.kind}-{self.index:02d}"
-        return base if self.attempt == 1 else f"{base}-a{self.attempt}"
+        return run_id(self.kind, self.index, self.attempt)
 
 
 @dataclass
@@ -243,7 +240,6 @@ class Session:
         check_recordings_folder(self.recordings)
         self.log(f"session {self.plan.name} subject {self.subject}: order {' '.join(self.order)}")
         self._journal("session_start", order=self.order, clock=self.clock_name)
-        failures: dict[str, int] = {}
         decided: set[str] = set()
         for p in self.progress()[0]:
             done = [f"training-{i:02d}" for i in range(1, len(p.training_rms) + 1)] + \
@@ -252,12 +248,11 @@ class Session:
                 self.log(f"  {p.condition} recorded earlier: {', '.join(done)}")
         while True:
             progress, nxt = self.progress()
-            for p in progress:
+            for p in progress:  # journal each condition's training decision once
                 if p.training_done and p.condition not in decided:
                     decided.add(p.condition)
-                    if nxt is None or nxt.condition == p.condition or p.measurement_rms:
-                        self._journal("training_decision", condition=p.condition, runs=len(p.training_rms),
-                                      reason=p.decision, rms_e_deg=p.training_rms)
+                    self._journal("training_decision", condition=p.condition, runs=len(p.training_rms),
+                                  reason=p.decision, rms_e_deg=p.training_rms)
             if nxt is None:
                 break
             for p in progress:
@@ -265,12 +260,10 @@ class Session:
                     self.log(f"  {p.condition} training done after {len(p.training_rms)} run(s): {p.decision}")
             result = self.execute(nxt)
             if result.status != "completed":
-                failures[nxt.run_id] = failures.get(nxt.run_id, 0) + 1
                 if nxt.attempt >= 3:
                     raise HoexpError(f"{nxt.condition} {nxt.kind}-{nxt.index:02d}: three attempts failed "
                                      f"(last: {result.reason}); stopping the session")
         self._journal("session_end")
-        self.final_progress = progress
         return progress
 
     def summary(self) -> str:

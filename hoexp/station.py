@@ -19,7 +19,6 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import HoexpError
 from .paths import run_folder
 from .plan import Plan
 from .run import RunSpec, execute_run
@@ -168,16 +167,6 @@ def run_one(plan_path: Path, plan: Plan, text: str, sha: str, subject: str, nxt:
         publish_json(zsession, key(opts.station, "recording", "closed"), out)
         publish_json(zsession, key(opts.station, "loop", "status"), dict(state="idle", last=out))
     return out
-
-
-def wait_for(predicate, timeout_s: float, what: str, step_s: float = 0.05):
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        value = predicate()
-        if value:
-            return value
-        time.sleep(step_s)
-    raise HoexpError(f"timed out after {timeout_s:g} s waiting for {what}")
 
 
 def rms_history(progress, condition: str) -> list[float]:

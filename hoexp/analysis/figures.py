@@ -45,39 +45,38 @@ def output_response_fraction(results: list[dict]) -> dict[str, tuple[np.ndarray,
     return out
 
 
-def fig6a(results: list[dict], path: Path, title: str = "") -> Path:
+def _versus_c(curves: dict, path: Path, ylabel: str, title: str, ylim=None) -> Path:
+    """One line per condition of (c, value) curves: the layout of Figs. 6a and 6b."""
     fig, ax = plt.subplots(figsize=(6.4, 4.0), dpi=120)
-    for cond, (c, frac) in output_response_fraction(results).items():
-        ax.plot(c, frac, label=f"{cond} (n={sum(1 for r in results if r['condition'] == cond)})",
-                color=_color(cond), lw=1.8)
+    for label, (cond, c, values) in curves.items():
+        ax.plot(c, values, label=label, color=_color(cond), lw=1.8)
     ax.set_xlabel("c, -")
-    ax.set_ylabel("selected models with $H_{p_x}$, %")
-    ax.set_ylim(-3, 103)
-    ax.set_xlim(0, max(r["sweep"]["c"][-1] for r in results) if results else 1)
+    ax.set_ylabel(ylabel)
+    if ylim is not None:
+        ax.set_ylim(*ylim)
     ax.grid(alpha=0.3)
     ax.legend()
-    ax.set_title(title or "Fig. 6a: output response versus c")
+    ax.set_title(title)
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
     return path
+
+
+def fig6a(results: list[dict], path: Path, title: str = "") -> Path:
+    """Fig. 6a: percentage of results whose selected model has an output response, versus c."""
+    groups = _by_condition(results)
+    curves = {f"{cond} (n={len(groups[cond])})": (cond, c, frac)
+              for cond, (c, frac) in output_response_fraction(results).items()}
+    return _versus_c(curves, path, "selected models with $H_{p_x}$, %", title or "Fig. 6a: output response versus c",
+                     ylim=(-3, 103))
 
 
 def fig6b(results: list[dict], path: Path, title: str = "") -> Path:
-    fig, ax = plt.subplots(figsize=(6.4, 4.0), dpi=120)
-    for cond, items in _by_condition(results).items():
-        c = np.asarray(items[0]["sweep"]["c"])
-        vaf = np.nanmean([r["sweep"]["vaf"] for r in items], axis=0)
-        ax.plot(c, vaf, label=cond, color=_color(cond), lw=1.8)
-    ax.set_xlabel("c, -")
-    ax.set_ylabel("VAF of the selected model, %")
-    ax.grid(alpha=0.3)
-    ax.legend()
-    ax.set_title(title or "Fig. 6b: VAF versus c")
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    """Fig. 6b: mean VAF of the selected model versus c."""
+    curves = {cond: (cond, np.asarray(items[0]["sweep"]["c"]), np.nanmean([r["sweep"]["vaf"] for r in items], axis=0))
+              for cond, items in _by_condition(results).items()}
+    return _versus_c(curves, path, "VAF of the selected model, %", title or "Fig. 6b: VAF versus c")
 
 
 def _model(s: dict, fs_hz: float) -> ArxModel:

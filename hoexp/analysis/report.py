@@ -14,7 +14,6 @@ import csv
 import hashlib
 import json
 import math
-import re
 from collections import defaultdict
 from pathlib import Path
 
@@ -26,7 +25,6 @@ from ..plan import Plan, parse_plan
 from .grid import ArxGrid
 from .identification import Identification, identify
 
-_RUN_ID = re.compile(r"^(training|measurement)-(\d+)(?:-a(\d+))?$")
 C_SWEEP = np.round(np.arange(0.0, 60.0 + 1e-9, 0.1), 10)
 """The dense c sweep stored with every result (figures; the exact critical c is separate)."""
 
@@ -140,6 +138,7 @@ def analyze_average(paths, *, grid: ArxGrid | None = None, c_values=None) -> dic
 def measurement_runs(paths) -> tuple[list[Path], list[tuple[Path, str]]]:
     """The completed measurement runs among `paths` (files or folders), and the skipped ones."""
     from ..recording import expand_paths, read_run
+    from ..run import parse_run_id
 
     keep, skipped = [], []
     latest: dict[tuple, tuple[int, Path]] = {}
@@ -159,10 +158,9 @@ def measurement_runs(paths) -> tuple[list[Path], list[tuple[Path, str]]]:
             skipped.append((p, f"not a completed run (status {end.get('status', 'unknown')})"))
         else:
             # A slot recorded again (the operator repeated it) counts once: its latest attempt.
-            m = _RUN_ID.match(str(run.metadata.get("run_id", "")))
-            slot = (run.metadata.get("subject"), run.metadata.get("condition"),
-                    m.group(1) if m else str(p), int(m.group(2)) if m else 0)
-            attempt = int(m.group(3) or 1) if m else 1
+            parsed = parse_run_id(str(run.metadata.get("run_id", "")))
+            kind, index, attempt = parsed if parsed else (str(p), 0, 1)
+            slot = (run.metadata.get("subject"), run.metadata.get("condition"), kind, index)
             if slot in latest:
                 older = latest[slot] if latest[slot][0] < attempt else (attempt, p)
                 skipped.append((older[1], "superseded by a later attempt at the same run"))
