@@ -27,7 +27,7 @@ def main() -> None:
     args = ap.parse_args()
 
     from hoexp.clock import FastClock, run_ticks
-    from hoexp.commands import headless_session
+    from hoexp.headless import headless_session
     from hoexp.inputs import ModelPilotSource
     from hoexp.plan import load_plan, resolve_plan_path
     from hoexp.platform import PlatformModel

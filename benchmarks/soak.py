@@ -35,7 +35,7 @@ def main() -> None:
     ap.add_argument("--condition", default="C3")
     args = ap.parse_args()
 
-    from hoexp.commands import headless_session
+    from hoexp.headless import headless_session
     from hoexp.recording import read_run
     from hoexp.transport import open_session
 
@@ -57,7 +57,7 @@ def main() -> None:
         service = subprocess.Popen([sys.executable, "-m", "hoexp", "analysis-service", "--out", f"{tmp}/live",
                                     "--endpoint", endpoint], stdout=subprocess.PIPE, text=True)
         platform.stdout.readline(), service.stdout.readline()
-        from hoexp.commands import announcer
+        from hoexp.headless import announcer
 
         announce = announcer("lab", endpoint)
         memory = []

@@ -8,12 +8,16 @@ ENV PYTHONDONTWRITEBYTECODE=1 PYTHONUNBUFFERED=1 \
 
 RUN useradd --create-home --uid 1000 hoexp
 WORKDIR /opt/hoexp
-COPY pyproject.toml README.md ./
+COPY requirements ./requirements
+# The tested install: every dependency from the lock (hashes checked), then hoexp as a wheel
+# (the shipped plans travel as package data) without resolving anything.
+RUN pip install --no-cache-dir -r requirements/lock.txt
+COPY pyproject.toml README.md LICENSE ./
 COPY hoexp ./hoexp
 COPY apps ./apps
 COPY experiment_plans ./experiment_plans
-# Editable install keeps experiment_plans/ beside the package, where hoexp looks for shipped plans.
-RUN pip install --no-cache-dir -e . && mkdir -p /data/recordings /data/reports && chown -R hoexp /data
+RUN pip install --no-cache-dir --no-deps --no-build-isolation . && mkdir -p /data/recordings /data/reports \
+    && chown -R hoexp /data
 USER hoexp
 VOLUME ["/data"]
 ENTRYPOINT ["hoexp"]

@@ -25,7 +25,7 @@ services:
 
   platform:
     <<: *hoexp
-    command: ["platform", "/opt/hoexp/experiment_plans/roggenkamper2016_yaw.yaml"]
+    command: ["platform", "roggenkamper2016_yaw"]
     depends_on: [zenoh-router]
 
   analysis-service:

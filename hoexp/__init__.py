@@ -5,4 +5,5 @@ Multi-Channel Human Operator Identification" (yaw tracking, double-integrator co
 element, washout-filtered motion, compensatory/pursuit displays, ARX + modified BIC).
 """
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
+"""The software version; every recording carries it (metadata `software_version`, MCAP library)."""

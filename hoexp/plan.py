@@ -318,4 +318,5 @@ def _check_forcing(forcing: Forcing, timing: Timing) -> None:
 
 # The YAML loader lives in its own module; its names are part of this module's API.
 from .plan_loader import (PLANS_DIR, format_validation_error, load_plan, parse_plan, plan_sha256,  # noqa: E402,F401
+                          shipped_plans,
                           resolve_plan_path)

@@ -102,8 +102,28 @@ def plan_sha256(path: str | Path) -> str:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
-PLANS_DIR = Path(__file__).resolve().parent.parent / "experiment_plans"
-"""The repository's shipped plans (editable installs and the docker image keep this layout)."""
+def _shipped_plans_dir() -> Path:
+    """Folder of the plans shipped with hoexp: the package data ``hoexp.experiment_plans``.
+
+    In a wheel or editable install the package data is found through the import system; a
+    source tree used without installing (``PYTHONPATH=.``) falls back to ``experiment_plans/``
+    beside the package.
+    """
+    import importlib
+
+    try:  # a namespace package (data only): its one folder
+        return Path(next(iter(importlib.import_module("hoexp.experiment_plans").__path__)))
+    except (ModuleNotFoundError, StopIteration):
+        return Path(__file__).resolve().parent.parent / "experiment_plans"
+
+
+PLANS_DIR = _shipped_plans_dir()
+"""The folder of the shipped plans (installed with the package)."""
+
+
+def shipped_plans() -> dict[str, Path]:
+    """The shipped plans by name (``smoke``, ``roggenkamper2016_yaw``), sorted."""
+    return {p.stem: p for p in sorted(PLANS_DIR.glob("*.yaml")) if SAFE_NAME.match(p.stem)}
 
 
 def resolve_plan_path(plan: str | Path) -> Path:
@@ -111,8 +131,10 @@ def resolve_plan_path(plan: str | Path) -> Path:
     path = Path(plan)
     if path.is_file():
         return path
-    if SAFE_NAME.match(str(plan)):
-        shipped = PLANS_DIR / f"{plan}.yaml"
-        if shipped.is_file():
-            return shipped
-    raise PlanError(f"{plan}: no such plan file (give a path to a YAML plan or the name of one in {PLANS_DIR})")
+    shipped = shipped_plans()
+    if str(plan) in shipped:
+        return shipped[str(plan)]
+    if path.exists():
+        raise PlanError(f"{plan}: not a plan file (it is a folder or a special file; give a YAML file)")
+    raise PlanError(f"{plan}: no such plan file; give a path to a YAML plan or the name of a shipped plan: "
+                    + ", ".join(shipped))

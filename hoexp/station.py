@@ -121,7 +121,7 @@ def run_one(plan_path: Path, plan: Plan, text: str, sha: str, subject: str, nxt:
     path = run_folder(recordings, plan.name, subject, nxt.condition) / f"{spec.run_id}.mcap"
     status = StatusPublisher(zsession, opts.station, spec.run_id, nxt.condition, link)
     if opts.rerun:
-        from .commands import live_factory
+        from .headless import live_factory
 
         status.live = live_factory(opts.rerun)(spec)
     render = None

@@ -7,7 +7,7 @@ from hoexp.analysis import identify
 from hoexp.analysis.pipeline import analyze_paths
 from hoexp.clock import FastClock, run_ticks
 from hoexp.closed_loop import remnant_gain
-from hoexp.commands import headless_session
+from hoexp.headless import headless_session
 from hoexp.errors import RecordingError
 from hoexp.inputs import ModelPilotSource
 from hoexp.platform import PlatformModel

@@ -10,7 +10,7 @@ import pytest
 
 from conftest import free_port
 
-from hoexp.commands import announcer, headless_session
+from hoexp.headless import announcer, headless_session
 from hoexp.transport import key, open_session
 
 

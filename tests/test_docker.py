@@ -134,7 +134,7 @@ def test_services_run_on_the_host_with_the_same_configs(tmp_path, compose):
 
 
 def test_analyze_on_an_existing_dask_cluster(tmp_path):
-    from hoexp.commands import headless_session
+    from hoexp.headless import headless_session
 
     headless_session("smoke", "1", str(tmp_path / "rec"), log=lambda s: None)
     port = free_port()
@@ -157,7 +157,7 @@ def test_analyze_on_an_existing_dask_cluster(tmp_path):
 
 
 def test_unreachable_scheduler_is_a_clear_error(tmp_path):
-    from hoexp.commands import headless_session
+    from hoexp.headless import headless_session
 
     headless_session("smoke", "1", str(tmp_path / "rec"), log=lambda s: None)
     out = subprocess.run([sys.executable, "-m", "hoexp", "analyze", str(tmp_path / "rec"), "--out", str(tmp_path / "r"),

@@ -10,7 +10,7 @@ import time
 import numpy as np
 import pytest
 
-from hoexp.commands import headless_session
+from hoexp.headless import headless_session
 from hoexp.errors import HoexpError
 from hoexp.paths import check_recordings_folder
 from hoexp.recording import read_run

@@ -76,7 +76,7 @@ def test_names_never_escape_the_recordings_folder(tmp_path_factory, name):
 
 @pytest.fixture(scope="module")
 def recording(tmp_path_factory):
-    from hoexp.commands import headless_session
+    from hoexp.headless import headless_session
 
     root = tmp_path_factory.mktemp("rec")
     headless_session("smoke", "1", str(root), log=lambda s: None)

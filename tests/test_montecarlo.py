@@ -25,7 +25,7 @@ from hoexp.montecarlo import (
     simulate_block,
     with_kc,
 )
-from hoexp.montecarlo.cli import add_montecarlo_command, cmd_montecarlo
+from hoexp.cli.montecarlo import add_montecarlo_command, cmd_montecarlo
 from hoexp.montecarlo.compare import best_f_n
 from hoexp.montecarlo.study import plan_fingerprint
 from hoexp.montecarlo.summary import FIG9_COLUMNS, Curve
@@ -60,7 +60,7 @@ def reference(smoke_plan, tmp_path_factory):
 @pytest.fixture(scope="module")
 def recordings(tmp_path_factory):
     """Two subjects' smoke sessions flown by the simulated pilot: the "experiment"."""
-    from hoexp.commands import headless_session
+    from hoexp.headless import headless_session
 
     root = tmp_path_factory.mktemp("mc_recordings")
     for s in ("1", "2"):

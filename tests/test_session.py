@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hoexp.commands import headless_session
+from hoexp.headless import headless_session
 from hoexp.errors import HoexpError
 from hoexp.recording import read_run
 from hoexp.session import is_consistent, training_done

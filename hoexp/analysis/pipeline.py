@@ -1,19 +1,19 @@
-"""Batch analysis of recordings on Dask: ``hoexp analyze PATH... [--out DIR]``.
+"""Batch analysis of recordings: ``hoexp analyze PATH... [--out DIR]``.
 
 Every completed measurement run is identified on its own, and the run-averaged data of each
 subject and condition once more (the paper's Figs. 6 and 8 use the average of the five
-measurement runs). The work is spread over a Dask cluster: a local one on this machine's
-cores by default (scheduler and workers bound to 127.0.0.1, no dashboard), or an existing
-one given by its address.
+measurement runs). The work is spread over a Dask cluster (extra ``cluster``): a local one on
+this machine's cores by default (scheduler and workers bound to 127.0.0.1, no dashboard), or
+an existing one given by its address; without Dask, over a local process pool
+(:mod:`hoexp.parallel`).
 """
 
 from __future__ import annotations
 
-import logging
-import os
 from pathlib import Path
 
 from ..errors import HoexpError, RecordingError
+from ..parallel import as_completed, close_client, open_client
 from . import figures
 from .report import (analyze_average, analyze_recording, group_by_subject_condition, measurement_runs,
                      safe_stem, write_json, write_tables)
@@ -28,32 +28,11 @@ def _guarded(fn, *args, **kwargs):
 
 
 def dask_client(scheduler: str | None = None, n_workers: int | None = None):
-    """A client of the given scheduler, or of a new loopback-only local cluster."""
-    from dask.distributed import Client, LocalCluster
-
-    if scheduler:
-        try:
-            return Client(scheduler, timeout="10s")
-        except (OSError, TimeoutError) as exc:
-            raise HoexpError(f"--scheduler {scheduler}: cannot reach the Dask scheduler ({exc})") from None
-    # One thread per worker: the ARX kernels are single-threaded by design.
-    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
-        os.environ.setdefault(var, "1")
-    cluster = LocalCluster(n_workers=n_workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
-                           host="127.0.0.1", dashboard_address=None, silence_logs=logging.ERROR)
-    return Client(cluster)
-
-
-def close_client(client) -> None:
-    """Close a client and, if it started one, its local cluster."""
-    cluster = getattr(client, "cluster", None)
-    client.close()
-    if cluster is not None:
-        cluster.close()
+    """A client of the given scheduler, or of a new loopback-only local cluster (see :mod:`hoexp.parallel`)."""
+    return open_client(scheduler, n_workers)
 
 
 def _run_all(client, tasks, progress: bool, desc: str):
-    from dask.distributed import as_completed
     from tqdm import tqdm
 
     futures = {client.submit(_guarded, fn, *args, pure=False, **kw): key for key, (fn, args, kw) in tasks.items()}

@@ -109,9 +109,9 @@ def montecarlo(spec: StudySpec, out, *, experiment_paths=None, client=None, sche
     """
     own = client is None and not (n_workers == 0 and scheduler is None)
     if own:
-        from ..analysis.pipeline import dask_client
+        from ..parallel import open_client
 
-        client = dask_client(scheduler, n_workers)
+        client = open_client(scheduler, n_workers)
     try:
         run = run_study(spec, out, client=client, n_workers=n_workers, progress=progress, on_result=on_result)
         experiment = None
@@ -119,7 +119,7 @@ def montecarlo(spec: StudySpec, out, *, experiment_paths=None, client=None, sche
             experiment = experiment_curves(experiment_paths, spec.grid, client=client)
     finally:
         if own:
-            from ..analysis.pipeline import close_client
+            from ..parallel import close_client
 
             close_client(client)
     return write_report(spec, out, experiment=experiment, run=run)

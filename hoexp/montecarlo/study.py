@@ -351,12 +351,10 @@ def run_study(spec: StudySpec, out, *, client=None, scheduler: str | None = None
 
 
 def _on_dask(tasks, store, client, scheduler, n_workers) -> None:
-    from dask.distributed import as_completed
-
-    from ..analysis.pipeline import dask_client
+    from ..parallel import as_completed, close_client, open_client
 
     own = client is None
-    client = client or dask_client(scheduler, n_workers)
+    client = client or open_client(scheduler, n_workers)
     futures = []
     try:
         futures = [client.submit(run_block, *t, pure=False) for t in tasks]
@@ -366,10 +364,7 @@ def _on_dask(tasks, store, client, scheduler, n_workers) -> None:
         if futures:
             client.cancel(futures)
         if own:
-            cluster = getattr(client, "cluster", None)
-            client.close()
-            if cluster is not None:
-                cluster.close()
+            close_client(client)
 
 
 def load_results(spec: StudySpec, out) -> list[dict]:

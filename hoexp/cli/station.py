@@ -1,4 +1,5 @@
-"""``hoexp run`` (the loop process, one run) and ``hoexp console`` (the operator console)."""
+"""``hoexp run`` (the loop process, one run), ``hoexp console`` (the operator console) and
+``hoexp platform`` (the motion-platform stand-in). All need the ``station`` extra."""
 
 from __future__ import annotations
 
@@ -6,47 +7,57 @@ import json
 import math
 from pathlib import Path
 
-from .errors import HoexpError
+from ..errors import HoexpError
+from .common import plan_arg, serve, zenoh_args
 
 
-def add_station_commands(sub, zenoh_args) -> None:
+def add_parsers(sub) -> None:
     p = sub.add_parser("run", help="the loop process: record one run of a session in real time")
-    p.add_argument("plan")
-    p.add_argument("--subject", required=True)
-    p.add_argument("--condition", required=True)
-    p.add_argument("--kind", choices=["training", "measurement"], required=True)
-    p.add_argument("--index", type=int, required=True)
-    p.add_argument("--attempt", type=int, default=1)
-    p.add_argument("--recordings", default="recordings")
+    plan_arg(p)
+    p.add_argument("--subject", required=True, help="subject id from the plan's design.subjects")
+    p.add_argument("--condition", required=True, help="condition of the run, e.g. C3")
+    p.add_argument("--kind", choices=["training", "measurement"], required=True, help="kind of run")
+    p.add_argument("--index", type=int, required=True, help="run number within the condition and kind, from 1")
+    p.add_argument("--attempt", type=int, default=1, help="attempt of that slot, from 1 (a repeat is 2, 3, ...)")
+    p.add_argument("--recordings", default="recordings", help="recordings root folder (default: recordings)")
     _loop_options(p)
     zenoh_args(p)
+    p.set_defaults(func=cmd_run, extra="station")
 
     p = sub.add_parser("console", help="the operator console (Textual UI; --auto: the whole session unattended)")
-    p.add_argument("plan")
+    plan_arg(p)
     p.add_argument("--subject", default=None, help="subject id (the UI asks if omitted; --auto: the plan's first)")
-    p.add_argument("--recordings", default="recordings")
+    p.add_argument("--recordings", default="recordings", help="recordings root folder (default: recordings)")
     p.add_argument("--auto", action="store_true", help="run the whole session with the simulated pilot, no UI")
     _loop_options(p, pilot_default=None)
     zenoh_args(p)
+    p.set_defaults(func=cmd_console, extra="station")
+
+    p = sub.add_parser("platform", help="the motion-platform stand-in process (30 ms delay) on zenoh")
+    plan_arg(p, "plan whose platform section to apply (delay, actuator, limits)")
+    zenoh_args(p)
+    p.set_defaults(func=cmd_platform, extra="station")
 
 
 def _loop_options(p, pilot_default="model") -> None:
     p.add_argument("--pilot", choices=["model", "joystick", "keyboard", "mouse"], default=pilot_default,
                    help="who flies (default: model; the console without --auto defaults to joystick)")
-    p.add_argument("--clock", choices=["realtime", "fast"], default="realtime")
+    p.add_argument("--clock", choices=["realtime", "fast"], default="realtime",
+                   help="realtime: 100 Hz wall clock (default); fast: as fast as possible (tests)")
     p.add_argument("--speed", type=float, default=1.0, help="real-time schedule speed-up (demos, tests)")
-    p.add_argument("--platform", choices=["zenoh", "model"], default="zenoh")
+    p.add_argument("--platform", choices=["zenoh", "model"], default="zenoh",
+                   help="zenoh: the `hoexp platform` process (default); model: the platform model in-process")
     p.add_argument("--display", action="store_true", help="show the PFD in a window")
     p.add_argument("--f-n", type=float, default=None, help="simulated pilot's F_n (default: the plan's)")
     p.add_argument("--joystick", type=int, default=0, help="joystick device index")
     p.add_argument("--axis", type=int, default=0, help="joystick axis (the roll axis of the sidestick)")
-    p.add_argument("--invert", action="store_true")
+    p.add_argument("--invert", action="store_true", help="invert the stick axis")
     p.add_argument("--rerun", nargs="?", const="spawn", default=None, metavar="ADDR_OR_DIR",
                    help="stream the run live to rerun: spawn a viewer, connect to ADDR, or save .rrd into a folder")
 
 
 def _opts(args):
-    from .station import StationOptions
+    from ..station import StationOptions
 
     return StationOptions(clock=args.clock, speed=args.speed, platform=args.platform, pilot=args.pilot or "model",
                           display=args.display, station=args.station, f_n=args.f_n, joystick_index=args.joystick,
@@ -54,12 +65,12 @@ def _opts(args):
 
 
 def cmd_run(args) -> int:
-    from .commands import _load
-    from .session import NextRun
-    from .station import EXIT_STATUS, run_one
-    from .transport import open_session
+    from ..headless import load_plan_arg
+    from ..session import NextRun
+    from ..station import EXIT_STATUS, run_one
+    from ..transport import open_session
 
-    path, plan, text, sha = _load(args.plan)
+    path, plan, text, sha = load_plan_arg(args.plan)
     if args.condition not in plan.conditions:
         raise HoexpError(f"--condition {args.condition!r} is not in the plan (allowed: {', '.join(plan.conditions)})")
     if args.index < 1 or args.attempt < 1:
@@ -76,11 +87,11 @@ def cmd_run(args) -> int:
 
 
 def cmd_console(args) -> int:
-    from .commands import _load
-    from .console import ConsoleController
-    from .transport import endpoint_default
+    from ..console import ConsoleController
+    from ..headless import load_plan_arg
+    from ..transport import endpoint_default
 
-    path, plan, _, _ = _load(args.plan)
+    path, plan, _, _ = load_plan_arg(args.plan)
     subject = args.subject or (plan.design.subjects[0] if args.auto else None)
     loop_args = ["--clock", args.clock, "--speed", str(args.speed), "--platform", args.platform,
                  "--pilot", args.pilot or ("model" if args.auto else "joystick"),
@@ -95,7 +106,7 @@ def cmd_console(args) -> int:
         loop_args += ["--f-n", str(args.f_n)]
     endpoint = args.endpoint or endpoint_default()
     if not args.auto:
-        from .console_tui import run_tui
+        from ..console_tui import run_tui
 
         return run_tui(path, plan, subject, Path(args.recordings), endpoint, args.station, loop_args)
     ctl = ConsoleController(path, plan, subject, Path(args.recordings), endpoint=endpoint, station=args.station,
@@ -111,3 +122,12 @@ def cmd_console(args) -> int:
               f"mean RMS e {mean:.3f} deg; {p.decision}")
     print(f"recordings: {ctl.session_dir}")
     return 0
+
+
+def cmd_platform(args) -> int:
+    from ..headless import load_plan_arg
+    from ..platform_link import PlatformServer
+
+    _, plan, _, _ = load_plan_arg(args.plan)
+    return serve(args, lambda z: PlatformServer(z, args.station, plan.platform, plan.timing.tick_rate_hz),
+                 f"platform ready: station {args.station}, delay {plan.platform.delay_s * 1000:.0f} ms")

@@ -1,4 +1,4 @@
-"""``hoexp montecarlo PLAN ...``: argument parsing and the command (wired by ``hoexp.commands``).
+"""``hoexp montecarlo PLAN ...``: argument parsing and the command .
 
     hoexp montecarlo experiment_plans/roggenkamper2016_yaw.yaml \\
         [--conditions C0,C3] [--fn 0.05,0.1] [--realizations 100] [--seed S] [--kc 10] \\
@@ -11,8 +11,9 @@ import time
 from pathlib import Path
 
 from ..errors import HoexpError
+from .common import parse_grid
 
-__all__ = ["add_montecarlo_command", "cmd_montecarlo", "default_out"]
+__all__ = ["add_parsers", "add_montecarlo_command", "cmd_montecarlo", "default_out"]
 
 
 def add_montecarlo_command(subparsers) -> None:
@@ -36,12 +37,16 @@ def add_montecarlo_command(subparsers) -> None:
     p.add_argument("--block-size", type=int, default=20,
                    help="realizations simulated as one batch per task (default 20)")
     p.add_argument("--workers", type=int, default=None,
-                   help="local Dask workers (default: all cores; 0: run in this process without Dask)")
+                   help="local workers (default: all cores; 0: run in this process)")
     p.add_argument("--scheduler", default=None, help="address of an existing Dask scheduler (default: a local cluster)")
     p.add_argument("--out", default=None, help="study folder (default: reports/montecarlo/<plan>-kc<Kc>)")
     p.add_argument("--experiment", nargs="+", default=None, metavar="PATH",
                    help="recorded sessions (files or folders) to compare with: r^2 per condition and F_n")
-    p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_montecarlo)
+
+
+add_parsers = add_montecarlo_command
 
 
 def _split(text: str | None) -> list[str] | None:
@@ -69,11 +74,10 @@ def default_out(plan_name: str, kc: float) -> Path:
 def cmd_montecarlo(args) -> int:
     """Run the command; returns the exit status (1 if some identifications failed)."""
     from ..analysis.report import grid_from_plan
-    from ..commands import parse_grid
+    from ..montecarlo.report import montecarlo
+    from ..montecarlo.simulate import with_kc
+    from ..montecarlo.study import make_spec
     from ..plan import load_plan, resolve_plan_path
-    from .report import montecarlo
-    from .simulate import with_kc
-    from .study import make_spec
 
     if args.workers is not None and args.workers < 0:
         raise HoexpError(f"--workers {args.workers}: give 0 (in this process) or a positive number")

@@ -1,0 +1,78 @@
+"""Options and argument parsers shared by the command groups (standard library only)."""
+
+from __future__ import annotations
+
+from ..errors import HoexpError
+
+__all__ = ["zenoh_args", "parse_grid", "parse_c_values", "serve", "plan_arg"]
+
+
+def plan_arg(p, help_text: str = "plan file (YAML) or the name of a shipped plan, e.g. smoke") -> None:
+    """The positional PLAN argument."""
+    p.add_argument("plan", help=help_text)
+
+
+def zenoh_args(p) -> None:
+    """The options every zenoh-connected command shares."""
+    p.add_argument("--station", default="lab", help="station name in the zenoh keys (default: lab)")
+    p.add_argument("--endpoint", default=None, help="loopback zenoh endpoint (default: tcp/127.0.0.1:7447 "
+                   "or $HOEXP_ZENOH_ENDPOINT)")
+    p.add_argument("--zenoh-config", default=None, help="zenoh config file (replaces the loopback defaults)")
+
+
+def parse_grid(text: str | None):
+    """``n_a=1-7,n_be=1-8,...`` -> ArxGrid (missing orders keep the paper's defaults)."""
+    if not text:
+        return None
+    from ..analysis.grid import ArxGrid
+
+    ranges = {}
+    for part in text.split(","):
+        name, _, span = part.strip().partition("=")
+        lo, _, hi = span.partition("-")
+        if name not in ("n_a", "n_be", "n_ke", "n_bx", "n_kx") or not lo.strip().isdigit() or \
+                (hi and not hi.strip().isdigit()):
+            raise HoexpError(f"--grid: {part.strip()!r} is not ORDER=LOW-HIGH with ORDER one of n_a, n_be, "
+                             "n_ke, n_bx, n_kx and whole numbers")
+        lo_i, hi_i = int(lo), int(hi or lo)
+        if hi_i < lo_i:
+            raise HoexpError(f"--grid: {part.strip()!r}: HIGH must be >= LOW")
+        ranges[name] = range(lo_i, hi_i + 1)
+    try:
+        return ArxGrid(**ranges)
+    except ValueError as exc:
+        raise HoexpError(f"--grid {text!r}: {exc}") from None
+
+
+def parse_c_values(text: str | None):
+    if not text:
+        return None
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise HoexpError(f"--c {text!r}: give comma-separated numbers, e.g. 1,3,5,10") from None
+    if any(not v > 0 for v in values):
+        raise HoexpError(f"--c {text!r}: every c must be > 0")
+    return values
+
+
+def serve(args, start, ready: str) -> int:
+    """Open zenoh, start a service, print `ready`, run until SIGTERM or Ctrl-C, close cleanly."""
+    import signal
+    import threading
+
+    from ..transport import open_session
+
+    stop = threading.Event()
+    signal.signal(signal.SIGTERM, lambda *a: stop.set())
+    session = open_session(args.endpoint, args.zenoh_config)
+    service = start(session)
+    print(ready, flush=True)
+    try:
+        while not stop.wait(0.5):
+            pass
+    except KeyboardInterrupt:
+        pass
+    service.close()
+    session.close()
+    return 0
