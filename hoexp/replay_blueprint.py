@@ -7,7 +7,8 @@
 * :func:`mcap_blueprint` for a run file opened by rerun's **own** MCAP loader
   (``rerun mcap convert run.mcap --application-id hoexp-mcap``): the ``/tick`` messages arrive
   as one struct component ``hoexp.TickSample:message``; the blueprint plots single fields of it
-  through component mappings with selectors such as ``.e``.
+  through component mappings (rerun 0.46: a target and a list of sources) with selectors such
+  as ``.e``.
 
 A blueprint applies to every recording of its application id, so one blueprint serves all runs
 of a session (compensatory and pursuit runs: the 2D view shows whichever markers exist).
@@ -19,7 +20,7 @@ import os
 
 import rerun as rr
 import rerun.blueprint as rrb
-from rerun.blueprint.encodings import ComponentSourceKind, VisualizerComponentMapping
+from rerun.blueprint.encodings import ComponentMappingSource, ComponentSourceKind, VisualizerComponentMapping
 
 from .replay import APPLICATION_ID, DISPLAY_SIZE, SIGNALS, TIMELINE
 
@@ -122,15 +123,18 @@ def run_blueprint(*, analysis: bool = False, open_analysis: bool = False, span_s
         row_shares=[1, 1])
     run = rrb.Horizontal(plots, side, column_shares=[3, 2], name="run")
     root = rrb.Tabs(run, _analysis_tab(), active_tab=int(open_analysis)) if analysis else run
-    return rrb.Blueprint(root, rrb.TimePanel(timeline=TIMELINE, state="collapsed", play_state="paused"),
+    # rerun 0.46 dropped the time panel's play state from blueprints (older ones lose it on
+    # load): a saved file opens paused at its end; hoexp.replay_cli.pause_viewer pauses a
+    # replay streamed to a viewer; a live view follows the newest data.
+    return rrb.Blueprint(root, rrb.TimePanel(timeline=TIMELINE, state="collapsed"),
                          rrb.BlueprintPanel(state="collapsed"), rrb.SelectionPanel(state="collapsed"),
                          auto_views=False, auto_layout=False)
 
 
 def _mcap_series(title: str, fields: tuple[str, ...]) -> rrb.TimeSeriesView:
     visualizers = [rr.SeriesLines(names=SIGNALS[f][0], colors=SIGNALS[f][1]).visualizer(mappings=[
-        VisualizerComponentMapping(target="Scalars:scalars", source_kind=ComponentSourceKind.SourceComponent,
-                                   source_component="hoexp.TickSample:message", selector=f".{f}")])
+        VisualizerComponentMapping("Scalars:scalars", sources=[ComponentMappingSource(
+            ComponentSourceKind.SourceComponent, source="hoexp.TickSample:message", selector=f".{f}")])])
         for f in fields]
     return rrb.TimeSeriesView(name=title, origin="/", contents=["/tick"], overrides={"/tick": visualizers},
                               axis_x=rrb.TimeAxis(link="LinkToGlobal"),

@@ -4,7 +4,9 @@ Library functions (used by the command, the live sink and the tests):
 
 * :func:`convert` - one recording to one ``.rrd`` file (no viewer needed);
 * :func:`replay` - files and folders to a viewer (spawned or running) or to ``.rrd`` files;
-* :func:`attach_sink`, :func:`spawn_viewer`, :func:`check_viewer` - where a recording goes.
+* :func:`attach_sink`, :func:`spawn_viewer`, :func:`check_viewer` - where a recording goes;
+* :func:`pause_viewer` - pause a viewer's replayed recordings at run time 0 (rerun 0.46's
+  blueprints have no play state any more, so this goes through the viewer's own API).
 
 Every port hoexp opens binds to loopback: a spawned viewer is started with
 ``--bind 127.0.0.1`` (``rr.spawn`` would listen on all interfaces), and ``--connect`` defaults
@@ -27,7 +29,7 @@ from urllib.parse import urlparse
 from .errors import HoexpError, RecordingError
 
 __all__ = ["DEFAULT_CONNECT", "DEFAULT_PORT", "add_replay_command", "attach_sink", "check_viewer", "cmd_replay",
-           "convert", "replay", "rerun_executable", "spawn_viewer"]
+           "convert", "pause_viewer", "replay", "rerun_executable", "spawn_viewer"]
 
 DEFAULT_PORT = 9876
 DEFAULT_CONNECT = f"rerun+http://127.0.0.1:{DEFAULT_PORT}/proxy"
@@ -102,6 +104,7 @@ def spawn_viewer(port: int = DEFAULT_PORT, *, timeout_s: float = 20.0) -> str:
     def failed() -> HoexpError:
         log.seek(0)
         tail = [line for line in log.read().decode(errors="replace").splitlines() if "rror" in line][-2:]
+        log.close()
         return HoexpError(f"the rerun viewer exited at start (status {proc.returncode}): "
                           + (" / ".join(tail) or "no message") + "; use --save OUT.rrd where no display is available")
 
@@ -117,6 +120,7 @@ def spawn_viewer(port: int = DEFAULT_PORT, *, timeout_s: float = 20.0) -> str:
                     raise failed()
                 time.sleep(0.1)
             SPAWNED[port] = proc
+            log.close()  # the viewer keeps writing to its own descriptor of the (unlinked) file
             return url
         time.sleep(0.1)
     raise HoexpError(f"the rerun viewer did not listen on 127.0.0.1:{port} within {timeout_s:.0f} s")
@@ -131,6 +135,38 @@ def attach_sink(rec, *, save=None, connect: str | None = None, blueprint=None) -
         rec.connect_grpc(check_viewer(connect), default_blueprint=blueprint)
     else:
         raise ValueError("attach_sink needs save or connect")
+
+
+def pause_viewer(url: str, recording_ids, *, timeout_s: float = 10.0) -> bool:
+    """Pause the viewer at `url` at run time 0 for each recording of `recording_ids` (best effort).
+
+    A viewer follows a streamed recording to its newest data; rerun 0.46 dropped the time
+    panel's play state from blueprints, so the replay pauses it through ``rerun.Viewer``.
+
+    Returns
+    -------
+    bool
+        False if `url` is no viewer (a ``rerun --serve-grpc`` proxy has no viewer control) or
+        the recordings did not arrive within `timeout_s`; nothing is raised.
+    """
+    import rerun as rr
+
+    from .replay import TIMELINE
+
+    wanted = set(recording_ids)
+    try:
+        viewer = rr.Viewer.connect(url)
+        deadline = time.monotonic() + timeout_s
+        while True:  # store ids are "Recording:<application id>:<recording id>"
+            stores = {r.store_id.rsplit(":", 1)[-1]: r.store_id for r in viewer.get_state().recordings}
+            if wanted <= set(stores) or time.monotonic() > deadline:
+                break
+            time.sleep(0.2)
+        for rid in sorted(wanted & set(stores)):
+            viewer.set_time(TIMELINE, duration=0.0, play_state="paused", recording=stores[rid])
+    except Exception:  # noqa: BLE001 - a nicety: the data are in the viewer already
+        return False
+    return wanted <= set(stores)
 
 
 def _send_run(run, *, save=None, connect=None, blueprint=None, result=None, others=()) -> str:
@@ -202,7 +238,7 @@ def replay(paths, *, save=None, connect: str | None = None, port: int = DEFAULT_
         ``rerun rrd merge``); any other path: a folder with one ``.rrd`` per run.
     connect : str, optional
         Address of a running viewer. Without `save` and `connect` a viewer is spawned on
-        127.0.0.1:`port`.
+        127.0.0.1:`port`. A viewer is paused at run time 0 afterwards (:func:`pause_viewer`).
     results : list of dict, optional
         Analysis results; each run gets the one matching it (:func:`~hoexp.replay_analysis.match_result`).
     analyze : bool
@@ -258,6 +294,8 @@ def replay(paths, *, save=None, connect: str | None = None, port: int = DEFAULT_
         if merged:
             _merge(parts, save)
             log(f"{len(parts)} recordings in {save}")
+        if save is None and not pause_viewer(connect, ids):
+            log(f"(the recordings at {connect} could not be paused; the viewer follows the newest data)")
     finally:
         if tmp is not None:
             shutil.rmtree(tmp, ignore_errors=True)

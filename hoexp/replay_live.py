@@ -132,6 +132,7 @@ class RerunLiveSink:
             self._proc.wait()
             self._log.seek(0)
             tail = self._log.read().decode(errors="replace").strip().splitlines()[-2:]
+            self._log.close()
             raise HoexpError(f"the rerun live sender did not start ({line or 'no answer'}): " + " / ".join(tail))
         self._samples: collections.deque = collections.deque()
         self._events: collections.deque = collections.deque()
@@ -206,6 +207,7 @@ class RerunLiveSink:
                     self.sent, self.errors = int(sent), self.errors + int(errors)
                     if message:
                         self.last_error = message[0]
+        self._log.close()  # the sender's stderr (kept for a failed start only)
 
     def __enter__(self) -> Self:
         return self

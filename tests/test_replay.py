@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import socket
 import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -24,9 +26,20 @@ DISPLAY_ENTITIES = {
 }
 
 
+RERUN = Path(sys.executable).parent / "rerun"
+"""The rerun CLI of this environment (a wrapper of the viewer binary, from rerun-sdk)."""
+
+
+def _rrd_verify(*files) -> None:
+    """`rerun rrd verify FILE...` (footers checked too) exits with status 0."""
+    done = subprocess.run([str(RERUN), "rrd", "verify", *map(str, files)], check=False, capture_output=True,
+                          text=True, timeout=300)
+    assert done.returncode == 0, (done.stdout + done.stderr)[-1000:]
+
+
 @pytest.fixture(scope="module")
 def session_dir(tmp_path_factory):
-    from hoexp.commands import headless_session
+    from hoexp.headless import headless_session
 
     root = tmp_path_factory.mktemp("replay_rec")
     session, _ = headless_session("smoke", "1", str(root), log=lambda s: None)
@@ -199,6 +212,7 @@ def test_live_sink_streams_a_fast_clock_run(tmp_path):
         assert max(entities[f"/signals/{name}"]["t"]) == pytest.approx(run.signals["t"][-1])
     assert entities["/display/e/bar"]["rows"] == run.n_ticks
     assert entities["/run/events"]["rows"] == 1
+    _rrd_verify(tmp_path / "live.rrd")
 
 
 def test_live_sink_call_only_buffers(tmp_path):
@@ -253,6 +267,22 @@ def test_cli_saves_rrd_and_mcap_blueprint(run_file, tmp_path, capsys):
     assert (tmp_path / "m.rbl").stat().st_size > 0
 
 
+def test_saved_rrd_files_pass_rerun_rrd_verify(run_file, session_dir, tmp_path):
+    """`hoexp replay RUN --save out.rrd` (and a merged session, and one file per run) gives files
+    that the rerun CLI of this environment loads and checks without error."""
+    parser = argparse.ArgumentParser()
+    add_replay_command(parser.add_subparsers(dest="command"))
+    out = tmp_path / "out.rrd"
+    assert cmd_replay(parser.parse_args(["replay", str(run_file), "--save", str(out)])) == 0
+    _rrd_verify(out)
+    assert cmd_replay(parser.parse_args(["replay", str(session_dir), "--save", str(tmp_path / "session.rrd")])) == 0
+    _rrd_verify(tmp_path / "session.rrd")
+    assert cmd_replay(parser.parse_args(["replay", str(session_dir), "--save", str(tmp_path / "runs")])) == 0
+    files = sorted((tmp_path / "runs").rglob("*.rrd"))
+    assert len(files) == len(expand_paths(session_dir))
+    _rrd_verify(*files)
+
+
 def test_rerun_native_mcap_loader_with_blueprint(run_file, tmp_path):
     """`rerun mcap convert` (rerun's own loader) reads the file; /tick carries the struct the
     raw-MCAP blueprint's selectors point into."""
@@ -285,16 +315,21 @@ def test_spawn_without_display_is_a_user_error(monkeypatch):
         spawn_viewer(_free_port())
 
 
-def _loopback_only(port: int) -> list[str]:
-    """Local addresses listening on `port` (IPv4 and IPv6), from /proc/net."""
-    found = []
-    for table in ("/proc/net/tcp", "/proc/net/tcp6"):
+def _listening_of_group(pgid: int) -> list[str]:
+    """Local addresses (IPv4 and IPv6, from /proc/net) of every listening TCP socket of the
+    processes in process group `pgid`."""
+    inodes = set()
+    for proc in Path("/proc").iterdir():
         try:
-            lines = Path(table).read_text().splitlines()[1:]
+            if not proc.name.isdigit() or int((proc / "stat").read_text().rsplit(")", 1)[1].split()[2]) != pgid:
+                continue
+            inodes |= {os.readlink(fd)[8:-1] for fd in (proc / "fd").iterdir()
+                       if os.readlink(fd).startswith("socket:[")}
         except OSError:
             continue
-        found += [f[1] for f in map(str.split, lines) if f[1].endswith(f":{port:04X}") and f[3] == "0A"]
-    return found
+    rows = [f for table in ("/proc/net/tcp", "/proc/net/tcp6") if Path(table).exists()
+            for f in map(str.split, Path(table).read_text().splitlines()[1:])]
+    return [f[1] for f in rows if f[3] == "0A" and f[9] in inodes]
 
 
 @pytest.mark.skipif(not Path("/usr/bin/Xvfb").exists(), reason="needs Xvfb to run the viewer")
@@ -304,7 +339,7 @@ def test_spawned_viewer_on_loopback_receives_the_run(run_file, tmp_path, monkeyp
     import signal
     import time
 
-    import rerun.experimental as rrx
+    import rerun as rr
 
     from hoexp.replay_cli import SPAWNED, spawn_viewer
 
@@ -321,9 +356,13 @@ def test_spawned_viewer_on_loopback_receives_the_run(run_file, tmp_path, monkeyp
             url = spawn_viewer(port)
         except HoexpError as err:
             pytest.skip(f"the viewer cannot run here: {err}")
-        assert _loopback_only(port) and all(a.startswith("0100007F:") for a in _loopback_only(port))
+        def loopback_only() -> None:  # the viewer's port and any other it opens: 127.0.0.1 only
+            listening = _listening_of_group(SPAWNED[port].pid)
+            assert f"0100007F:{port:04X}" in listening and all(a.startswith("0100007F:") for a in listening), listening
+
+        loopback_only()
         (rid,) = replay(run_file, connect=url, log=lambda s: None)
-        viewer = rrx.ViewerClient.connect(url)
+        viewer = rr.Viewer.connect(url)
         deadline = time.monotonic() + 20
         while time.monotonic() < deadline:
             state = viewer.get_state()
@@ -335,8 +374,10 @@ def test_spawned_viewer_on_loopback_receives_the_run(run_file, tmp_path, monkeyp
         run = read_run(run_file)
         t_end = max(run.signals["t"][-1], max(ev["t"] for ev in run.events))  # run_end comes one tick after
         assert timeline.start == 0 and timeline.end == round(t_end * 1e9)
+        assert (rec.current_timeline, rec.current_time) == (TIMELINE, 0)  # paused at the start by replay()
         paths = {e.entity_path for e in viewer.get_recording_schema(paths_only=True).entities}
         assert {f"/signals/{n}" for n in SIGNALS} <= paths and "/display/e/bar" in paths
+        loopback_only()
     finally:
         proc = SPAWNED.pop(port, None)
         if proc is not None:
@@ -348,7 +389,7 @@ def test_spawned_viewer_on_loopback_receives_the_run(run_file, tmp_path, monkeyp
 
 def test_session_streams_each_run_live_with_rerun_flag(tmp_path):
     """`hoexp session ... --rerun DIR`: one live .rrd per run, as many tick rows as the recording."""
-    from hoexp.commands import headless_session
+    from hoexp.headless import headless_session
 
     headless_session("smoke", "2", str(tmp_path / "rec"), rerun=str(tmp_path / "live"), log=lambda s: None)
     files = sorted((tmp_path / "live").glob("*.rrd"))
@@ -357,3 +398,4 @@ def test_session_streams_each_run_live_with_rerun_flag(tmp_path):
     run = read_run(tmp_path / "rec/smoke/2/C3/measurement-02.mcap")
     assert entities["/signals/e"]["rows"] == run.n_ticks
     assert max(entities["/signals/e"]["t"]) == pytest.approx(run.signals["t"][-1])
+    _rrd_verify(*files)  # the live .rrd files load in rerun as they are
