@@ -155,7 +155,10 @@ class PlatformLink:
             time.sleep(0.01)
         return False
 
-    def require_alive(self, timeout_s: float = 2.0) -> None:
+    def require_alive(self, timeout_s: float = 5.0) -> None:
+        """Wait (between runs, off the tick) up to `timeout_s` for the platform; refuse the run without it.
+
+        5 s covers a platform process that is being restarted (it takes about 3 s to start here)."""
         if not self.wait_alive(timeout_s):
             raise HoexpError(f"no motion platform is alive on station {self.station!r} (key "
                              f"{key(self.station, 'platform', 'alive')}); start it with `hoexp platform PLAN` "

@@ -42,8 +42,7 @@ def test_platform_killed_and_restarted_mid_session(tmp_path, short_plan):
         time.sleep(1.0)
         procs[0].kill()
         procs[0].wait()
-        time.sleep(0.5)
-        procs.append(_platform(short_plan, endpoint))
+        procs.append(_platform(short_plan, endpoint))  # restarted at once; the next run waits for it
 
     t = threading.Thread(target=killer, daemon=True)
     t.start()
