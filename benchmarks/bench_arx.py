@@ -138,22 +138,40 @@ def main(args):
         if mod.stable and np.isfinite(v_ref):
             rel_v.append(abs(mod.V - v_ref) / v_ref)
 
-    print(f"grid: {ident.size} models ({n_distinct} distinct fits), N = {ident.N}, "
-          f"fit rows {ident.first_row}..{ident.first_row + ident.n_fit_rows - 1}")
+    print(
+        f"grid: {ident.size} models ({n_distinct} distinct fits), N = {ident.N}, "
+        f"fit rows {ident.first_row}..{ident.first_row + ident.n_fit_rows - 1}"
+    )
     print(f"fast path      : {t_fast * 1e3:8.1f} ms (min of {args.repeat}), median {t_med * 1e3:.1f} ms")
-    print(f"numba compile  : {max(t_first - t_fast, 0.0):8.2f} s  (first call {t_first:.2f} s, "
-          f"{'warm cache' if args.warm_cache else 'empty cache'})")
-    print(f"naive path     : {t_naive:8.2f} s  ({t_naive_each * 1e3:.3f} ms/model x {n_distinct}, "
-          f"from {len(rows)} models; x 43,680 rows: {t_naive_each * ident.size:.2f} s)")
+    print(
+        f"numba compile  : {max(t_first - t_fast, 0.0):8.2f} s  (first call {t_first:.2f} s, "
+        f"{'warm cache' if args.warm_cache else 'empty cache'})"
+    )
+    print(
+        f"naive path     : {t_naive:8.2f} s  ({t_naive_each * 1e3:.3f} ms/model x {n_distinct}, "
+        f"from {len(rows)} models; x 43,680 rows: {t_naive_each * ident.size:.2f} s)"
+    )
     print(f"speed-up       : {t_naive / t_fast:8.0f} x")
     print(f"peak memory    : {peak / 2**20:8.1f} MiB traced in identify(); process max RSS {rss_mib:.0f} MiB")
-    print(f"max rel V diff : {max(rel_v):.2e} over {len(rel_v)} stable sampled models "
-          f"(coefficients: {max(rel_c):.2e} over {len(rel_c)})")
-    print(f"selected c=1: {ident.selected(1.0).orders}, c=5: {ident.selected(5.0).orders}, "
-          f"critical c = {ident.critical_c:.2f}")
-    return dict(fast_s=t_fast, fast_median_s=t_med, compile_s=t_first - t_fast, naive_s=t_naive,
-                ratio=t_naive / t_fast, traced_peak_mib=peak / 2**20, max_rss_mib=rss_mib,
-                max_rel_v=max(rel_v), max_rel_coef=max(rel_c))
+    print(
+        f"max rel V diff : {max(rel_v):.2e} over {len(rel_v)} stable sampled models "
+        f"(coefficients: {max(rel_c):.2e} over {len(rel_c)})"
+    )
+    print(
+        f"selected c=1: {ident.selected(1.0).orders}, c=5: {ident.selected(5.0).orders}, "
+        f"critical c = {ident.critical_c:.2f}"
+    )
+    return dict(
+        fast_s=t_fast,
+        fast_median_s=t_med,
+        compile_s=t_first - t_fast,
+        naive_s=t_naive,
+        ratio=t_naive / t_fast,
+        traced_peak_mib=peak / 2**20,
+        max_rss_mib=rss_mib,
+        max_rel_v=max(rel_v),
+        max_rel_coef=max(rel_c),
+    )
 
 
 if __name__ == "__main__":

@@ -28,8 +28,8 @@ for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_
 
 def one_core(plan, condition: str, f_n: float, repeats: int) -> dict:
     from hoexp.analysis import ArxGrid, identify
-    from hoexp.closed_loop import remnant_gain
     from hoexp.montecarlo import realization_seed, simulate_block
+    from hoexp.sim.closed_loop import remnant_gain
 
     k_n = remnant_gain(plan, condition, f_n)
     sim = {}
@@ -49,8 +49,13 @@ def one_core(plan, condition: str, f_n: float, repeats: int) -> dict:
         t0 = time.perf_counter()
         identify(sig.u[i % sig.u.shape[0]], sig.e[i % sig.u.shape[0]], sig.x[i % sig.u.shape[0]], sig.fs_hz, grid=grid)
         ids.append(time.perf_counter() - t0)
-    return dict(sim_per_run=sim, id_min=min(ids), id_median=statistics.median(ids), grid_size=grid.size,
-                ticks=plan.timing.n_run_in + plan.timing.n_window)
+    return dict(
+        sim_per_run=sim,
+        id_min=min(ids),
+        id_median=statistics.median(ids),
+        grid_size=grid.size,
+        ticks=plan.timing.n_run_in + plan.timing.n_window,
+    )
 
 
 def main() -> None:
@@ -71,14 +76,19 @@ def main() -> None:
     plan = with_kc(load_plan(resolve_plan_path(args.plan)), args.kc)
     m = one_core(plan, "C3", 0.15, args.repeats)
     print(f"plan {plan.name}, Kc = {plan.controlled_element.gain_kc:g}, {os.cpu_count()} cores")
-    print(f"simulation of one run ({m['ticks']} ticks) on one core, per run: "
-          + ", ".join(f"batch {b}: {t * 1000:.1f} ms" for b, t in m["sim_per_run"].items()))
-    print(f"identification ({m['grid_size']} models) on one core: min {m['id_min']:.3f} s, "
-          f"median {m['id_median']:.3f} s")
+    print(
+        f"simulation of one run ({m['ticks']} ticks) on one core, per run: "
+        + ", ".join(f"batch {b}: {t * 1000:.1f} ms" for b, t in m["sim_per_run"].items())
+    )
+    print(
+        f"identification ({m['grid_size']} models) on one core: min {m['id_min']:.3f} s, median {m['id_median']:.3f} s"
+    )
     n = len(plan.conditions) * len(DEFAULT_F_NS) * args.realizations
     per = m["id_median"] + m["sim_per_run"][20]
-    print(f"extrapolated: {n} realizations x {per:.3f} s = {n * per:.0f} s on one core, "
-          f"{n * per / args.workers:.0f} s on {args.workers} workers")
+    print(
+        f"extrapolated: {n} realizations x {per:.3f} s = {n * per:.0f} s on one core, "
+        f"{n * per / args.workers:.0f} s on {args.workers} workers"
+    )
     if not args.full:
         return
     tmp = None
@@ -92,15 +102,19 @@ def main() -> None:
         rep = montecarlo(spec, out, n_workers=args.workers, experiment_paths=args.experiment)
         wall = time.perf_counter() - t0
         run = rep.run
-        print(f"full study: {run.computed} computed ({run.existing} already stored) in {wall:.1f} s wall "
-              f"({wall / 60:.1f} min; study loop {run.wall_s:.1f} s) on {args.workers} workers")
+        print(
+            f"full study: {run.computed} computed ({run.existing} already stored) in {wall:.1f} s wall "
+            f"({wall / 60:.1f} min; study loop {run.wall_s:.1f} s) on {args.workers} workers"
+        )
         if run.computed:
             ids = run.identify_s
-            print(f"per realization on a worker: identification mean {statistics.mean(ids):.3f} s "
-                  f"(median {statistics.median(ids):.3f} s), simulation mean "
-                  f"{statistics.mean(run.simulate_s) * 1000:.1f} ms; wall per realization "
-                  f"{run.wall_s / run.computed * 1000:.1f} ms = {run.wall_s / run.computed * args.workers:.3f} "
-                  f"worker-s")
+            print(
+                f"per realization on a worker: identification mean {statistics.mean(ids):.3f} s "
+                f"(median {statistics.median(ids):.3f} s), simulation mean "
+                f"{statistics.mean(run.simulate_s) * 1000:.1f} ms; wall per realization "
+                f"{run.wall_s / run.computed * 1000:.1f} ms = {run.wall_s / run.computed * args.workers:.3f} "
+                f"worker-s"
+            )
         print()
         print(rep.text())
         print(f"\nreport: {out}")

@@ -36,14 +36,14 @@ def main() -> None:
     ap.add_argument("--no-display", action="store_true")
     args = ap.parse_args()
 
-    from hoexp.closed_loop import remnant_gain
-    from hoexp.inputs import ModelPilotSource
+    from hoexp.experiment.run import RunSpec, execute_run
     from hoexp.plan import load_plan, parse_plan, plan_sha256
-    from hoexp.platform_link import PlatformLink
-    from hoexp.realtime import RealTimeClock
     from hoexp.recording import read_run
-    from hoexp.run import RunSpec, execute_run
-    from hoexp.transport import open_session
+    from hoexp.sim.closed_loop import remnant_gain
+    from hoexp.sim.sources import ModelPilotSource
+    from hoexp.station.platform_link import PlatformLink
+    from hoexp.station.realtime import RealTimeClock
+    from hoexp.station.transport import open_session
 
     plan = load_plan(args.plan)
     text = Path(args.plan).read_text()
@@ -57,8 +57,11 @@ def main() -> None:
         s.bind(("127.0.0.1", 0))
         endpoint = f"tcp/127.0.0.1:{s.getsockname()[1]}"
     zs = open_session(endpoint)  # this process is the station's router
-    proc = subprocess.Popen([sys.executable, "-m", "hoexp", "platform", args.plan, "--endpoint", endpoint],
-                            stdout=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "hoexp", "platform", args.plan, "--endpoint", endpoint],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
     proc.stdout.readline()
     link = PlatformLink(zs, "lab", plan.timing.dt_s)
     link.require_alive(10)
@@ -66,7 +69,8 @@ def main() -> None:
     on_tick = None
     render = None
     if not args.no_display:
-        from hoexp.pfd import PrimaryFlightDisplay, RenderLoop
+        from hoexp.station.pfd import PrimaryFlightDisplay
+        from hoexp.station.pfd_render import RenderLoop
 
         render = RenderLoop(PrimaryFlightDisplay.for_condition(plan, args.condition)).start()
         on_tick = lambda s: render.update(s.e, s.f_t, s.x)  # noqa: E731
@@ -87,16 +91,22 @@ def main() -> None:
     rtt = np.array(link.round_trips) * 1e3
     end = [e for e in run.events if e["kind"] == "run_end"][0]
     print(f"run: {result.status}, {len(late)} ticks, {t1 - t0:.1f} s wall, scheduling: {end['scheduling']}")
-    print(f"tick start lateness: p50 {np.percentile(late, 50):.3f} ms, p99 {np.percentile(late, 99):.3f} ms, "
-          f"max {late.max():.3f} ms; overruns {end['overruns']}")
-    print(f"tick compute: p50 {np.percentile(s['tick_compute'] * 1e3, 50):.3f} ms, "
-          f"p99 {np.percentile(s['tick_compute'] * 1e3, 99):.3f} ms")
+    print(
+        f"tick start lateness: p50 {np.percentile(late, 50):.3f} ms, p99 {np.percentile(late, 99):.3f} ms, "
+        f"max {late.max():.3f} ms; overruns {end['overruns']}"
+    )
+    print(
+        f"tick compute: p50 {np.percentile(s['tick_compute'] * 1e3, 50):.3f} ms, "
+        f"p99 {np.percentile(s['tick_compute'] * 1e3, 99):.3f} ms"
+    )
     print(f"loop process CPU: {cpu * 100:.1f} % of one core (tick + writer + {'PFD' if render else 'no PFD'} + zenoh)")
     if rtt.size:
         d = plan.platform.delay_s * 1e3
-        print(f"setpoint -> state round trip ({rtt.size} samples): p50 {np.percentile(rtt, 50):.2f} ms, "
-              f"p99 {np.percentile(rtt, 99):.2f} ms; minus the {d:.0f} ms platform delay: "
-              f"p50 {np.percentile(rtt, 50) - d:.2f} ms, p99 {np.percentile(rtt, 99) - d:.2f} ms")
+        print(
+            f"setpoint -> state round trip ({rtt.size} samples): p50 {np.percentile(rtt, 50):.2f} ms, "
+            f"p99 {np.percentile(rtt, 99):.2f} ms; minus the {d:.0f} ms platform delay: "
+            f"p50 {np.percentile(rtt, 50) - d:.2f} ms, p99 {np.percentile(rtt, 99) - d:.2f} ms"
+        )
     if render is not None and getattr(render, "frames", None) is not None:
         print(f"PFD frames drawn: {render.frames}")
 

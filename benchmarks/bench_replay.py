@@ -32,8 +32,8 @@ PLAN = ROOT / "experiment_plans" / "roggenkamper2016_yaw.yaml"
 
 
 def _spec(plan_path: Path, condition: str, clock: str = "fast"):
+    from hoexp.experiment.run import RunSpec
     from hoexp.plan import parse_plan, plan_sha256
-    from hoexp.run import RunSpec
 
     text = plan_path.read_text()
     plan = parse_plan(text)
@@ -41,10 +41,10 @@ def _spec(plan_path: Path, condition: str, clock: str = "fast"):
 
 
 def _record(out: Path, condition: str, clock=None, on_tick=None, plan_path: Path = PLAN):
-    from hoexp.closed_loop import remnant_gain
-    from hoexp.inputs import ModelPilotSource
-    from hoexp.platform import PlatformModel
-    from hoexp.run import execute_run
+    from hoexp.experiment.run import execute_run
+    from hoexp.sim.closed_loop import remnant_gain
+    from hoexp.sim.platform import PlatformModel
+    from hoexp.sim.sources import ModelPilotSource
 
     plan, spec = _spec(plan_path, condition, "fast" if clock is None else "realtime")
     source = ModelPilotSource(plan, condition, k_n=remnant_gain(plan, condition, 0.1))
@@ -53,9 +53,9 @@ def _record(out: Path, condition: str, clock=None, on_tick=None, plan_path: Path
 
 
 def bench_convert(path: Path, repeat: int, tmp: Path) -> None:
-    from hoexp import replay as rp
     from hoexp.recording import read_run
-    from hoexp.replay_blueprint import run_blueprint
+    from hoexp.replay import log as rp
+    from hoexp.replay.blueprint import run_blueprint
 
     rows = []
     for i in range(repeat):
@@ -73,12 +73,17 @@ def bench_convert(path: Path, repeat: int, tmp: Path) -> None:
         rows.append((t1 - t0, t2 - t1, t3 - t2, t3 - t0, out.stat().st_size))
     first, rest = rows[0], rows[1:] or rows
     med = [statistics.median(r[j] for r in rest) for j in range(4)]
-    print(f"{path.name} ({run.n_ticks} ticks, {run.metadata.get('condition')}, "
-          f"{rp._display_of(run)[0]}): {first[4] / 1e6:.1f} MB .rrd")
-    print(f"  first conversion: total {first[3]:.2f} s (read {first[0]:.3f}, send {first[1]:.3f}, "
-          f"flush {first[2]:.3f})")
-    print(f"  later ({len(rest)}): median total {med[3]:.2f} s (read {med[0]:.3f}, send {med[1]:.3f}, "
-          f"flush {med[2]:.3f}), max {max(r[3] for r in rest):.2f} s")
+    print(
+        f"{path.name} ({run.n_ticks} ticks, {run.metadata.get('condition')}, "
+        f"{rp._display_of(run)[0]}): {first[4] / 1e6:.1f} MB .rrd"
+    )
+    print(
+        f"  first conversion: total {first[3]:.2f} s (read {first[0]:.3f}, send {first[1]:.3f}, flush {first[2]:.3f})"
+    )
+    print(
+        f"  later ({len(rest)}): median total {med[3]:.2f} s (read {med[0]:.3f}, send {med[1]:.3f}, "
+        f"flush {med[2]:.3f}), max {max(r[3] for r in rest):.2f} s"
+    )
 
 
 def _stats(name: str, v: np.ndarray) -> str:
@@ -87,10 +92,10 @@ def _stats(name: str, v: np.ndarray) -> str:
 
 
 def bench_live(tmp: Path) -> None:
-    from hoexp.realtime import RealTimeClock
     from hoexp.recording import read_run
-    from hoexp.replay_live import RerunLiveSink
-    from hoexp.sample import TICK_FIELDS, TickSample
+    from hoexp.replay.live import RerunLiveSink
+    from hoexp.sim.signals import TICK_FIELDS, TickSample
+    from hoexp.station.realtime import RealTimeClock
 
     _, spec = _spec(PLAN, "C1")
     sink = RerunLiveSink.for_spec(spec, save=tmp / "call.rrd", rate_hz=5.0)
@@ -118,8 +123,10 @@ def bench_live(tmp: Path) -> None:
                 live.close()
         s = read_run(out).signals
         extra = f"; sink sent {live.sent} samples, {live.errors} errors" if live else ""
-        print(f"  real-time {len(s['t'])} ticks {label}: {_stats('lateness', s['tick_lateness'])}; "
-              f"{_stats('compute', s['tick_compute'])}{extra}")
+        print(
+            f"  real-time {len(s['t'])} ticks {label}: {_stats('lateness', s['tick_lateness'])}; "
+            f"{_stats('compute', s['tick_compute'])}{extra}"
+        )
 
 
 def main() -> None:
@@ -139,7 +146,7 @@ def main() -> None:
                 files.append(tmp / f"{cond}.mcap")
         t0 = time.perf_counter()
         importlib.import_module("rerun")
-        importlib.import_module("hoexp.replay_blueprint")
+        importlib.import_module("hoexp.replay.blueprint")
         print(f"import rerun + hoexp.replay: {time.perf_counter() - t0:.2f} s")
         for f in files:
             bench_convert(f, args.repeat, tmp)

@@ -26,12 +26,12 @@ def main() -> None:
     ap.add_argument("--subject", default="3")
     args = ap.parse_args()
 
-    from hoexp.clock import FastClock, run_ticks
-    from hoexp.headless import headless_session
-    from hoexp.inputs import ModelPilotSource
+    from hoexp.experiment.headless import headless_session
     from hoexp.plan import load_plan, resolve_plan_path
-    from hoexp.platform import PlatformModel
-    from hoexp.tick import TrackingLoop
+    from hoexp.sim.clock import FastClock, run_ticks
+    from hoexp.sim.platform import PlatformModel
+    from hoexp.sim.sources import ModelPilotSource
+    from hoexp.sim.tick import TrackingLoop
 
     plan = load_plan(resolve_plan_path(args.plan))
     c = plan.condition_order(args.subject)[0]

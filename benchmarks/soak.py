@@ -35,9 +35,9 @@ def main() -> None:
     ap.add_argument("--condition", default="C3")
     args = ap.parse_args()
 
-    from hoexp.headless import headless_session
     from hoexp.recording import read_run
-    from hoexp.transport import open_session
+    from hoexp.station.sessions import station_session
+    from hoexp.station.transport import open_session
 
     data = yaml.safe_load((ROOT / "experiment_plans/roggenkamper2016_yaw.yaml").read_text())
     data["name"] = "soak"
@@ -52,12 +52,18 @@ def main() -> None:
         plan = Path(tmp) / "soak.yaml"
         plan.write_text(yaml.safe_dump(data))
         zs = open_session(endpoint)
-        platform = subprocess.Popen([sys.executable, "-m", "hoexp", "platform", str(plan), "--endpoint", endpoint],
-                                    stdout=subprocess.PIPE, text=True)
-        service = subprocess.Popen([sys.executable, "-m", "hoexp", "analysis-service", "--out", f"{tmp}/live",
-                                    "--endpoint", endpoint], stdout=subprocess.PIPE, text=True)
+        platform = subprocess.Popen(
+            [sys.executable, "-m", "hoexp", "platform", str(plan), "--endpoint", endpoint],
+            stdout=subprocess.PIPE,
+            text=True,
+        )
+        service = subprocess.Popen(
+            [sys.executable, "-m", "hoexp", "analysis-service", "--out", f"{tmp}/live", "--endpoint", endpoint],
+            stdout=subprocess.PIPE,
+            text=True,
+        )
         platform.stdout.readline(), service.stdout.readline()
-        from hoexp.headless import announcer
+        from hoexp.station.sessions import announcer
 
         announce = announcer("lab", endpoint)
         memory = []
@@ -65,14 +71,28 @@ def main() -> None:
         def on_closed(result, spec):
             announce(result, spec)
             memory.append((result.run_id, result.status, rss_mib(), rss_mib(platform.pid), rss_mib(service.pid)))
-            print(f"{result.run_id}: {result.status}{' (' + result.reason + ')' if result.reason else ''}, loop {memory[-1][2]:.1f} MiB, platform {memory[-1][3]:.1f} MiB, "
-                  f"service {memory[-1][4]:.1f} MiB", flush=True)
+            print(
+                f"{result.run_id}: {result.status}{' (' + result.reason + ')' if result.reason else ''}, loop {memory[-1][2]:.1f} MiB, platform {memory[-1][3]:.1f} MiB, "
+                f"service {memory[-1][4]:.1f} MiB",
+                flush=True,
+            )
 
         t0 = time.perf_counter()
-        print(f"before: loop {rss_mib():.1f} MiB, platform {rss_mib(platform.pid):.1f} MiB, "
-              f"service {rss_mib(service.pid):.1f} MiB", flush=True)
-        headless_session(str(plan), "1", f"{tmp}/rec", clock="realtime", platform="zenoh", zenoh_session=zs,
-                         on_run_closed=on_closed, log=lambda m: None)
+        print(
+            f"before: loop {rss_mib():.1f} MiB, platform {rss_mib(platform.pid):.1f} MiB, "
+            f"service {rss_mib(service.pid):.1f} MiB",
+            flush=True,
+        )
+        station_session(
+            str(plan),
+            "1",
+            f"{tmp}/rec",
+            clock="realtime",
+            platform="zenoh",
+            zenoh_session=zs,
+            on_run_closed=on_closed,
+            log=lambda m: None,
+        )
         wall = time.perf_counter() - t0
         deadline = time.monotonic() + 120
         results = Path(tmp) / "live" / "runs"
@@ -80,8 +100,10 @@ def main() -> None:
             time.sleep(0.5)
         files = sorted((Path(tmp) / "rec").rglob("measurement-*.mcap"))
         ticks = [len(read_run(f).signals["t"]) for f in files]
-        print(f"{len(files)} runs in {wall:.0f} s; ticks per run {ticks}; "
-              f"analysis results {len(list(results.glob('*.json')))} of {args.runs}")
+        print(
+            f"{len(files)} runs in {wall:.0f} s; ticks per run {ticks}; "
+            f"analysis results {len(list(results.glob('*.json')))} of {args.runs}"
+        )
         print(f"service memory after its last result: {rss_mib(service.pid):.1f} MiB")
         platform.terminate()
         service.terminate()

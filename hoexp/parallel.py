@@ -14,7 +14,7 @@ import logging
 import multiprocessing
 import os
 
-from .errors import HoexpError
+from hoexp.errors import HoexpError
 
 __all__ = ["have_dask", "open_client", "close_client", "as_completed", "LocalPool"]
 
@@ -43,8 +43,9 @@ class LocalPool:
     def __init__(self, n_workers: int | None = None):
         for var in SINGLE_THREAD_VARS:
             os.environ.setdefault(var, "1")
-        self._pool = cf.ProcessPoolExecutor(max_workers=n_workers or os.cpu_count() or 1,
-                                            mp_context=multiprocessing.get_context("spawn"))
+        self._pool = cf.ProcessPoolExecutor(
+            max_workers=n_workers or os.cpu_count() or 1, mp_context=multiprocessing.get_context("spawn")
+        )
 
     def submit(self, fn, *args, pure: bool = True, **kwargs) -> cf.Future:  # noqa: ARG002  (Dask's signature)
         return self._pool.submit(fn, *args, **kwargs)
@@ -93,8 +94,14 @@ def open_client(scheduler: str | None = None, n_workers: int | None = None):
             raise HoexpError(f"--scheduler {scheduler}: cannot reach the Dask scheduler ({exc})") from None
     for var in SINGLE_THREAD_VARS:
         os.environ.setdefault(var, "1")
-    cluster = LocalCluster(n_workers=n_workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
-                           host="127.0.0.1", dashboard_address=None, silence_logs=logging.ERROR)
+    cluster = LocalCluster(
+        n_workers=n_workers or os.cpu_count() or 1,
+        threads_per_worker=1,
+        processes=True,
+        host="127.0.0.1",
+        dashboard_address=None,
+        silence_logs=logging.ERROR,
+    )
     return Client(cluster)
 
 

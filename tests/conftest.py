@@ -41,8 +41,13 @@ def short_plan(tmp_path):
     data = yaml.safe_load((PLANS / "smoke.yaml").read_text())
     data["name"] = "rt_short"
     data["timing"] = {"tick_rate_hz": 100, "measurement_window_s": 2.56, "run_in_s": 1.0, "fade_in_s": 0.5}
-    data["training"] = {"min_runs": 1, "max_runs": 1, "consistency_runs": 1, "max_relative_spread": 0.5,
-                        "measurement_runs": 1}
+    data["training"] = {
+        "min_runs": 1,
+        "max_runs": 1,
+        "consistency_runs": 1,
+        "max_relative_spread": 0.5,
+        "measurement_runs": 1,
+    }
     path = tmp_path / "rt_short.yaml"
     path.write_text(yaml.safe_dump(data))
     return path

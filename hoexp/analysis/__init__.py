@@ -17,12 +17,12 @@ mbic
     The modified BIC, Eq. (5).
 """
 
-from .arx import ArxModel
-from .fc import FcEstimates, fc_estimates
-from .grid import ArxGrid, n_parameters
-from .identification import Identification, identify
-from .resample import IDENTIFICATION_RATE_HZ, resample
-from .selection import lower_envelope, mbic
+from hoexp.analysis.arx import ArxModel
+from hoexp.analysis.fc import FcEstimates, fc_estimates
+from hoexp.analysis.grid import ArxGrid, n_parameters
+from hoexp.analysis.identification import Identification, identify
+from hoexp.analysis.resample import IDENTIFICATION_RATE_HZ, resample
+from hoexp.analysis.selection import lower_envelope, mbic
 
 __all__ = [
     "identify",

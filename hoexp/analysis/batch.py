@@ -22,8 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import _kernels
-from .grid import ArxGrid
+from hoexp.analysis import _kernels
+from hoexp.analysis.grid import ArxGrid
 
 __all__ = ["RegressorLayout", "lagged", "regressors", "GridFit", "fit_grid", "simulate_grid"]
 
@@ -59,7 +59,7 @@ class RegressorLayout:
     l_x: int  # -1: no x columns
 
     @classmethod
-    def of(cls, grid: ArxGrid) -> "RegressorLayout":
+    def of(cls, grid: ArxGrid) -> RegressorLayout:
         l_x = max(grid.n_kx) + max(grid.n_bx) - 1 if max(grid.n_bx) > 0 else -1
         return cls(max(grid.n_a), max(grid.n_ke) + max(grid.n_be) - 1, l_x)
 
@@ -166,9 +166,7 @@ def fit_grid(u, e, x, grid: ArxGrid, table: np.ndarray, *, n_refine: int = 1) ->
     j = np.arange(cols.shape[1])
     e_part = j[None, :] < fam_be[:, None]
     x_part = (j[None, :] >= fam_be[:, None]) & (j[None, :] < (fam_be + fam_bx)[:, None])
-    u_part = (j[None, :] >= (fam_be + fam_bx)[:, None]) & (
-        j[None, :] < (fam_be + fam_bx)[:, None] + max(grid.n_a)
-    )
+    u_part = (j[None, :] >= (fam_be + fam_bx)[:, None]) & (j[None, :] < (fam_be + fam_bx)[:, None] + max(grid.n_a))
     cols = np.where(e_part, layout.e(fam_ke[:, None] + j[None, :]), cols)
     cols = np.where(x_part, layout.x(fam_kx[:, None] + j[None, :] - fam_be[:, None]), cols)
     cols = np.where(u_part, layout.u(1 + j[None, :] - (fam_be + fam_bx)[:, None]), cols)
@@ -176,9 +174,7 @@ def fit_grid(u, e, x, grid: ArxGrid, table: np.ndarray, *, n_refine: int = 1) ->
     a = np.zeros((F, max(grid.n_a)))
     b_e = np.zeros((F, max(grid.n_be)))
     b_x = np.zeros((F, max(grid.n_bx)))
-    _kernels.fit_families(
-        G, R, cols, fam_be + fam_bx, na_values, order, int(n_refine), a, b_e, b_x, fam_be, fam_bx
-    )
+    _kernels.fit_families(G, R, cols, fam_be + fam_bx, na_values, order, int(n_refine), a, b_e, b_x, fam_be, fam_bx)
     return GridFit(n_a, n_be, n_bx, n_ke, n_kx, a, b_e, b_x, k0, n_rows)
 
 
@@ -205,9 +201,20 @@ def simulate_grid(u, e, x, fit: GridFit) -> np.ndarray:
     l_x = int((fit.n_kx + fit.b_x.shape[1]).max())
     err = np.empty(len(order))
     _kernels.simulate_all(
-        lagged(e, range(l_e)), lagged(x, range(l_x)), starts, fit.n_ke[head], fit.n_kx[head],
-        has_x[head], np.ascontiguousarray(fit.a[order]), np.ascontiguousarray(fit.b_e[order]),
-        np.ascontiguousarray(fit.b_x[order]), fit.n_a[order], u, T // 2, _TIME_BLOCK, err,
+        lagged(e, range(l_e)),
+        lagged(x, range(l_x)),
+        starts,
+        fit.n_ke[head],
+        fit.n_kx[head],
+        has_x[head],
+        np.ascontiguousarray(fit.a[order]),
+        np.ascontiguousarray(fit.b_e[order]),
+        np.ascontiguousarray(fit.b_x[order]),
+        fit.n_a[order],
+        u,
+        T // 2,
+        _TIME_BLOCK,
+        err,
     )
     sse = np.empty_like(err)
     sse[order] = err

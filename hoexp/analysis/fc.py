@@ -112,7 +112,14 @@ def _bins(name, n, n_samples):
 
 
 def fc_estimates(
-    u, e, x, fs_hz: float, n_target, n_disturbance, window_s: float | None = None, *,
+    u,
+    e,
+    x,
+    fs_hz: float,
+    n_target,
+    n_disturbance,
+    window_s: float | None = None,
+    *,
     interpolation: str = "cubic",
 ) -> FcEstimates:
     """Fourier-coefficient estimates of ``H_pe`` and ``H_px`` at the forcing frequencies.
@@ -154,8 +161,7 @@ def fc_estimates(
         window_s = T / fs_hz
     if abs(window_s * fs_hz - T) > 1e-6 * T:
         raise ValueError(
-            f"signals have {T} samples but window_s * fs_hz = {window_s * fs_hz:g}; "
-            "pass exactly one measurement window"
+            f"signals have {T} samples but window_s * fs_hz = {window_s * fs_hz:g}; pass exactly one measurement window"
         )
     bt, bd = _bins("n_target", n_target, T), _bins("n_disturbance", n_disturbance, T)
     if np.intersect1d(bt, bd).size:

@@ -6,12 +6,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import _kernels
-from .arx import ArxModel
-from .batch import GridFit, fit_grid, simulate_grid
-from .grid import ArxGrid, model_table
-from .resample import IDENTIFICATION_RATE_HZ, resample
-from .selection import critical_c_of, lower_envelope, mbic, penalty_slope
+from hoexp.analysis import _kernels
+from hoexp.analysis.arx import ArxModel
+from hoexp.analysis.batch import GridFit, fit_grid, simulate_grid
+from hoexp.analysis.grid import ArxGrid, model_table
+from hoexp.analysis.resample import IDENTIFICATION_RATE_HZ, resample
+from hoexp.analysis.selection import critical_c_of, lower_envelope, mbic, penalty_slope
 
 __all__ = ["Identification", "identify"]
 
@@ -94,10 +94,19 @@ class Identification:
         f = int(r["fit"])
         n_a, n_be, n_bx = int(r["n_a"]), int(r["n_be"]), int(r["n_bx"])
         return ArxModel(
-            n_a=n_a, n_be=n_be, n_bx=n_bx, n_ke=int(r["n_ke"]), n_kx=int(r["n_kx"]),
-            a=np.r_[1.0, self.fit.a[f, :n_a]], b_e=self.fit.b_e[f, :n_be].copy(),
-            b_x=self.fit.b_x[f, :n_bx].copy(), V=float(r["V"]), VAF=float(r["VAF"]),
-            d=int(r["d"]), stable=bool(r["stable"]), fs_hz=self.fs_hz,
+            n_a=n_a,
+            n_be=n_be,
+            n_bx=n_bx,
+            n_ke=int(r["n_ke"]),
+            n_kx=int(r["n_kx"]),
+            a=np.r_[1.0, self.fit.a[f, :n_a]],
+            b_e=self.fit.b_e[f, :n_be].copy(),
+            b_x=self.fit.b_x[f, :n_bx].copy(),
+            V=float(r["V"]),
+            VAF=float(r["VAF"]),
+            d=int(r["d"]),
+            stable=bool(r["stable"]),
+            fs_hz=self.fs_hz,
         )
 
     def selected(self, c: float) -> ArxModel:
@@ -203,7 +212,15 @@ def identify(u, e, x, fs_hz: float, *, grid: ArxGrid | None = None, n_refine: in
     c_start, c_row = lower_envelope(table["ln_V"], table["penalty"], table["selectable"])
     crit = critical_c_of(c_start, table["n_bx"][c_row] > 0)
     return Identification(
-        models=table, grid=grid, N=N, fs_hz=IDENTIFICATION_RATE_HZ,
-        fs_in_hz=float(fs_hz), first_row=fit.first_row, n_fit_rows=fit.n_fit_rows,
-        c_start=c_start, c_row=c_row, critical_c=crit, fit=fit,
+        models=table,
+        grid=grid,
+        N=N,
+        fs_hz=IDENTIFICATION_RATE_HZ,
+        fs_in_hz=float(fs_hz),
+        first_row=fit.first_row,
+        n_fit_rows=fit.n_fit_rows,
+        c_start=c_start,
+        c_row=c_row,
+        critical_c=crit,
+        fit=fit,
     )

@@ -26,15 +26,21 @@ __all__ = [
     "simulate_closed_loop",
 ]
 
+
 def _table2() -> dict:
     """The paper's Table 2 (bins of the window, amplitudes deg, phases rad), read from the one
     place it is kept: ``experiment_plans/roggenkamper2016_yaw.yaml``."""
-    from ..plan import PLANS_DIR, load_plan
+    from hoexp.plan import PLANS_DIR, load_plan
 
     f = load_plan(PLANS_DIR / "roggenkamper2016_yaw.yaml").forcing
-    return {"n_d": np.array([s.n for s in f.disturbance]), "A_d": np.array([s.amplitude_deg for s in f.disturbance]),
-            "phi_d": np.array([s.phase_rad for s in f.disturbance]), "n_t": np.array([s.n for s in f.target]),
-            "A_t": np.array([s.amplitude_deg for s in f.target]), "phi_t": np.array([s.phase_rad for s in f.target])}
+    return {
+        "n_d": np.array([s.n for s in f.disturbance]),
+        "A_d": np.array([s.amplitude_deg for s in f.disturbance]),
+        "phi_d": np.array([s.phase_rad for s in f.disturbance]),
+        "n_t": np.array([s.n for s in f.target]),
+        "A_t": np.array([s.amplitude_deg for s in f.target]),
+        "phi_t": np.array([s.phase_rad for s in f.target]),
+    }
 
 
 TABLE2 = _table2()

@@ -18,8 +18,8 @@ import importlib.util
 import os
 import sys
 
-from .. import __version__
-from ..errors import HoexpError
+from hoexp import __version__
+from hoexp.errors import HoexpError
 
 GROUPS = ("experiment", "analysis", "station", "montecarlo", "replay")
 """The command groups, in the order ``hoexp --help`` lists them: ``hoexp.cli.<group>``."""
@@ -41,7 +41,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _missing_message(command: str, extra: str, module: str) -> str:
-    return f"`hoexp {command}` needs the optional part '{extra}' ({module} is not installed): pip install 'hoexp[{extra}]'"
+    return (
+        f"`hoexp {command}` needs the optional part '{extra}' ({module} is not installed): pip install 'hoexp[{extra}]'"
+    )
 
 
 def check_extra(command: str, extra: str | None) -> None:
@@ -79,8 +81,10 @@ def main(argv: list[str] | None = None) -> int:
         sys.stdout = open(os.devnull, "w")  # noqa: SIM115  (no flush error at exit)
         return 0
     except KeyboardInterrupt:
-        print("\nhoexp: interrupted; everything recorded so far is kept. Run the same command again to resume.",
-              file=sys.stderr)
+        print(
+            "\nhoexp: interrupted; everything recorded so far is kept. Run the same command again to resume.",
+            file=sys.stderr,
+        )
         return 130
 
 

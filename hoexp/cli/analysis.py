@@ -4,19 +4,24 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .common import parse_c_values, parse_grid, serve, zenoh_args
+from hoexp.cli.common import parse_c_values, parse_grid, serve, zenoh_args
 
-GRID_HELP = ("ARX order grid, e.g. 'n_a=1-7,n_be=1-8,n_ke=0-12,n_bx=0-5,n_kx=0-9' "
-             "(default: the plan's, 43,680 models for the paper plan)")
+GRID_HELP = (
+    "ARX order grid, e.g. 'n_a=1-7,n_be=1-8,n_ke=0-12,n_bx=0-5,n_kx=0-9' "
+    "(default: the plan's, 43,680 models for the paper plan)"
+)
 
 
 def add_parsers(sub) -> None:
     p = sub.add_parser("analyze", help="ARX/mBIC identification of recorded measurement runs, with figures")
     p.add_argument("paths", nargs="+", help="recordings: MCAP files or folders (e.g. a whole session)")
     p.add_argument("--out", default="reports/analysis", help="report folder (default: reports/analysis)")
-    p.add_argument("--scheduler", default=None,
-                   help="address of an existing Dask scheduler (extra 'cluster'; default: a local Dask cluster "
-                        "if Dask is installed, else a local process pool)")
+    p.add_argument(
+        "--scheduler",
+        default=None,
+        help="address of an existing Dask scheduler (extra 'cluster'; default: a local Dask cluster "
+        "if Dask is installed, else a local process pool)",
+    )
     p.add_argument("--grid", default=None, help=GRID_HELP)
     p.add_argument("--c", default=None, help="c values for the tables, e.g. 1,3,5,10 (default: the plan's)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -27,20 +32,29 @@ def add_parsers(sub) -> None:
     zenoh_args(p)
     p.add_argument("--grid", default=None, help=GRID_HELP)
     p.add_argument("--c", default=None, help="c values of the summary, e.g. 1,3,5,10 (default: the plan's)")
-    p.add_argument("--recordings", default=None,
-                   help="also analyse completed measurement runs under this folder that have no result yet "
-                        "(catches up after a restart)")
+    p.add_argument(
+        "--recordings",
+        default=None,
+        help="also analyse completed measurement runs under this folder that have no result yet "
+        "(catches up after a restart)",
+    )
     p.set_defaults(func=cmd_analysis_service, extra="station")
 
 
 def cmd_analyze(args) -> int:
-    from ..analysis.pipeline import analyze_paths
+    from hoexp.reports.pipeline import analyze_paths
 
     grid = parse_grid(args.grid)
     if grid is not None:
         print(f"ARX grid: {grid.size} models")
-    result = analyze_paths(args.paths, Path(args.out), scheduler=args.scheduler, grid=grid,
-                           c_values=parse_c_values(args.c), progress=not args.no_progress)
+    result = analyze_paths(
+        args.paths,
+        Path(args.out),
+        scheduler=args.scheduler,
+        grid=grid,
+        c_values=parse_c_values(args.c),
+        progress=not args.no_progress,
+    )
     for path, why in result["skipped"]:
         print(f"  skipped {path}: {why}")
     print(f"report: {Path(args.out).resolve()}")
@@ -48,10 +62,20 @@ def cmd_analyze(args) -> int:
 
 
 def cmd_analysis_service(args) -> int:
-    from ..analysis.service import AnalysisService
+    from hoexp.reports.service import AnalysisService
 
     grid, c_values = parse_grid(args.grid), parse_c_values(args.c)
     recordings = Path(args.recordings) if args.recordings else None
-    return serve(args, lambda z: AnalysisService(z, args.station, Path(args.out), grid=grid, c_values=c_values,
-                                                 log=lambda m: print(m, flush=True), recordings=recordings),
-                 f"analysis service ready: station {args.station}, reports in {Path(args.out).resolve()}")
+    return serve(
+        args,
+        lambda z: AnalysisService(
+            z,
+            args.station,
+            Path(args.out),
+            grid=grid,
+            c_values=c_values,
+            log=lambda m: print(m, flush=True),
+            recordings=recordings,
+        ),
+        f"analysis service ready: station {args.station}, reports in {Path(args.out).resolve()}",
+    )

@@ -2,9 +2,18 @@
 
 from __future__ import annotations
 
-from ..errors import HoexpError
+from hoexp.errors import HoexpError
 
-__all__ = ["zenoh_args", "parse_grid", "parse_c_values", "serve", "plan_arg"]
+__all__ = ["run_options", "zenoh_args", "parse_grid", "parse_c_values", "serve", "plan_arg", "live_view"]
+
+
+def live_view(target: str | None):
+    """``--rerun`` value -> a per-run live sink factory, or None (imports rerun only when asked)."""
+    if not target:
+        return None
+    from hoexp.replay.live import live_factory
+
+    return live_factory(target)
 
 
 def plan_arg(p, help_text: str = "plan file (YAML) or the name of a shipped plan, e.g. smoke") -> None:
@@ -12,11 +21,52 @@ def plan_arg(p, help_text: str = "plan file (YAML) or the name of a shipped plan
     p.add_argument("plan", help=help_text)
 
 
+def run_options(p, *, clock: str, platform: str) -> None:
+    """--clock, --speed, --platform, --f-n and --rerun, with the command's defaults."""
+    other = {"fast": "realtime", "realtime": "fast"}[clock]
+    p.add_argument(
+        "--clock",
+        choices=[clock, other],
+        default=clock,
+        help=f"realtime: 100 Hz wall clock; fast: as fast as possible (default: {clock})",
+    )
+    p.add_argument(
+        "--speed",
+        type=float,
+        default=1.0,
+        help="with --clock realtime: run the wall-clock schedule this many times faster (demos, tests)",
+    )
+    p.add_argument(
+        "--platform",
+        choices=[platform, {"model": "zenoh", "zenoh": "model"}[platform]],
+        default=platform,
+        help=f"model: the platform model in-process; zenoh: the `hoexp platform` process (default: {platform})",
+    )
+    p.add_argument(
+        "--f-n",
+        type=float,
+        default=None,
+        help="simulated pilot's remnant intensity F_n in [0, 1) (default: the plan's)",
+    )
+    p.add_argument(
+        "--rerun",
+        nargs="?",
+        const="spawn",
+        default=None,
+        metavar="ADDR_OR_DIR",
+        help="stream each run live to rerun: spawn a viewer (no value), connect to ADDR, or save .rrd "
+        "files into a folder (extra 'replay')",
+    )
+
+
 def zenoh_args(p) -> None:
     """The options every zenoh-connected command shares."""
     p.add_argument("--station", default="lab", help="station name in the zenoh keys (default: lab)")
-    p.add_argument("--endpoint", default=None, help="loopback zenoh endpoint (default: tcp/127.0.0.1:7447 "
-                   "or $HOEXP_ZENOH_ENDPOINT)")
+    p.add_argument(
+        "--endpoint",
+        default=None,
+        help="loopback zenoh endpoint (default: tcp/127.0.0.1:7447 or $HOEXP_ZENOH_ENDPOINT)",
+    )
     p.add_argument("--zenoh-config", default=None, help="zenoh config file (replaces the loopback defaults)")
 
 
@@ -24,16 +74,21 @@ def parse_grid(text: str | None):
     """``n_a=1-7,n_be=1-8,...`` -> ArxGrid (missing orders keep the paper's defaults)."""
     if not text:
         return None
-    from ..analysis.grid import ArxGrid
+    from hoexp.analysis.grid import ArxGrid
 
     ranges = {}
     for part in text.split(","):
         name, _, span = part.strip().partition("=")
         lo, _, hi = span.partition("-")
-        if name not in ("n_a", "n_be", "n_ke", "n_bx", "n_kx") or not lo.strip().isdigit() or \
-                (hi and not hi.strip().isdigit()):
-            raise HoexpError(f"--grid: {part.strip()!r} is not ORDER=LOW-HIGH with ORDER one of n_a, n_be, "
-                             "n_ke, n_bx, n_kx and whole numbers")
+        if (
+            name not in ("n_a", "n_be", "n_ke", "n_bx", "n_kx")
+            or not lo.strip().isdigit()
+            or (hi and not hi.strip().isdigit())
+        ):
+            raise HoexpError(
+                f"--grid: {part.strip()!r} is not ORDER=LOW-HIGH with ORDER one of n_a, n_be, "
+                "n_ke, n_bx, n_kx and whole numbers"
+            )
         lo_i, hi_i = int(lo), int(hi or lo)
         if hi_i < lo_i:
             raise HoexpError(f"--grid: {part.strip()!r}: HIGH must be >= LOW")
@@ -61,7 +116,7 @@ def serve(args, start, ready: str) -> int:
     import signal
     import threading
 
-    from ..transport import open_session
+    from hoexp.station.transport import open_session
 
     stop = threading.Event()
     signal.signal(signal.SIGTERM, lambda *a: stop.set())

@@ -6,29 +6,27 @@ import importlib.util
 import sys
 from pathlib import Path
 
-from .common import plan_arg, zenoh_args
+from hoexp.cli.common import live_view, plan_arg, run_options, zenoh_args
 
 
 def add_parsers(sub) -> None:
     p = sub.add_parser("session", help="run (or resume) a subject's whole session of a plan")
     plan_arg(p)
     p.add_argument("--subject", required=True, help="subject id from the plan's design.subjects")
-    p.add_argument("--pilot", choices=["model"], default="model",
-                   help="who flies: the simulated pilot ('model'); `hoexp console` adds joystick, keyboard, mouse")
-    p.add_argument("--clock", choices=["fast", "realtime"], default="fast",
-                   help="fast: as fast as possible; realtime: 100 Hz wall clock (default: fast)")
+    p.add_argument(
+        "--pilot",
+        choices=["model"],
+        default="model",
+        help="who flies: the simulated pilot ('model'); `hoexp console` adds joystick, keyboard, mouse",
+    )
     p.add_argument("--recordings", default="recordings", help="recordings root folder (default: recordings)")
-    p.add_argument("--f-n", type=float, default=None, help="remnant intensity F_n in [0, 1) (default: the plan's)")
-    p.add_argument("--speed", type=float, default=1.0,
-                   help="with --clock realtime: run the wall-clock schedule this many times faster (demos, tests)")
-    p.add_argument("--platform", choices=["model", "zenoh"], default="model",
-                   help="model: the platform model in-process; zenoh: the `hoexp platform` process")
-    p.add_argument("--rerun", nargs="?", const="spawn", default=None, metavar="ADDR_OR_DIR",
-                   help="stream each run live to rerun: spawn a viewer (no value), connect to ADDR, or save .rrd "
-                        "files into a folder (extra 'replay')")
-    p.add_argument("--no-announce", action="store_true",
-                   help="do not announce closed recordings on zenoh for the analysis service (without the "
-                        "'station' extra nothing is announced)")
+    run_options(p, clock="fast", platform="model")
+    p.add_argument(
+        "--no-announce",
+        action="store_true",
+        help="do not announce closed recordings on zenoh for the analysis service (without the "
+        "'station' extra nothing is announced)",
+    )
     zenoh_args(p)
     p.set_defaults(func=cmd_session)
 
@@ -40,10 +38,15 @@ def add_parsers(sub) -> None:
     p.add_argument("--no-analysis", action="store_true", help="record only")
     p.set_defaults(func=cmd_demo)
 
-    p = sub.add_parser("plan", help="list the shipped plans, or validate a plan and show its orders, loop "
-                                    "margins and remnant gains")
-    p.add_argument("plan", nargs="?", default=None,
-                   help="plan file (YAML) or the name of a shipped plan; without it, list the shipped plans")
+    p = sub.add_parser(
+        "plan", help="list the shipped plans, or validate a plan and show its orders, loop margins and remnant gains"
+    )
+    p.add_argument(
+        "plan",
+        nargs="?",
+        default=None,
+        help="plan file (YAML) or the name of a shipped plan; without it, list the shipped plans",
+    )
     p.set_defaults(func=cmd_plan)
 
     p = sub.add_parser("recover", help="rebuild a readable, indexed MCAP file from one left by a killed process")
@@ -53,23 +56,36 @@ def add_parsers(sub) -> None:
 
 
 def cmd_session(args) -> int:
-    from ..headless import announcer, headless_session
+    from hoexp.station.sessions import announcer, station_session
 
     announce = None
     if not args.no_announce:
         if importlib.util.find_spec("zenoh") is None:
-            print("note: closed recordings are not announced (zenoh is not installed: pip install "
-                  "'hoexp[station]'); run `hoexp analyze` on the folder afterwards", file=sys.stderr)
+            print(
+                "note: closed recordings are not announced (zenoh is not installed: pip install "
+                "'hoexp[station]'); run `hoexp analyze` on the folder afterwards",
+                file=sys.stderr,
+            )
         else:
             announce = announcer(args.station, args.endpoint, args.zenoh_config)
     zsession = getattr(announce, "session", None)
     if args.platform == "zenoh" and zsession is None:
-        from ..transport import open_session
+        from hoexp.station.transport import open_session
 
         zsession = open_session(args.endpoint, args.zenoh_config)
-    session, wall = headless_session(args.plan, args.subject, args.recordings, clock=args.clock, f_n=args.f_n,
-                                     speed=args.speed, on_run_closed=announce, platform=args.platform,
-                                     zenoh_session=zsession, station=args.station, rerun=args.rerun)
+    session, wall = station_session(
+        args.plan,
+        args.subject,
+        args.recordings,
+        clock=args.clock,
+        f_n=args.f_n,
+        speed=args.speed,
+        on_run_closed=announce,
+        platform=args.platform,
+        zenoh_session=zsession,
+        station=args.station,
+        make_live=live_view(args.rerun),
+    )
     print()
     print(session.summary())
     print(f"\nrecordings: {session.session_dir}")
@@ -77,7 +93,7 @@ def cmd_session(args) -> int:
 
 
 def cmd_demo(args) -> int:
-    from ..headless import headless_session, load_plan_arg
+    from hoexp.experiment.headless import headless_session, load_plan_arg
 
     _, plan, _, _ = load_plan_arg(args.plan)
     subject = args.subject or plan.design.subjects[0]
@@ -87,19 +103,22 @@ def cmd_demo(args) -> int:
     print(f"\nrecordings: {session.session_dir}  ({wall:.1f} s wall)")
     if args.no_analysis:
         return 0
-    from ..analysis.pipeline import analyze_paths
+    from hoexp.reports.pipeline import analyze_paths
 
     report = Path(args.report or Path("reports") / plan.name)
-    result = analyze_paths([session.session_dir], report)
+    report_c = plan.analysis.report_c
+    result = analyze_paths([session.session_dir], report, c_values=sorted({*plan.analysis.c_values, report_c}))
     print("\nidentification of the run-averaged data (paper Figs. 6-8):")
     for g in result["groups"]:
         at = {s["c"]: s for s in g["selected"]}
-        sel = at.get(5.0) or g["selected"][0]
+        sel = at[report_c]
         cc = g["critical_c"]
         cc = f"{cc:.3g}" if isinstance(cc, (int, float)) else str(cc)
-        print(f"  subject {g['subject']} {g['condition']}: critical c = {cc}, at c = {sel['c']:g} "
-              f"orders (n_a,n_be,n_bx,n_ke,n_kx) = ({sel['n_a']},{sel['n_be']},{sel['n_bx']},{sel['n_ke']},"
-              f"{sel['n_kx']}), VAF {sel['VAF']:.1f} %, output response: {'yes' if sel['has_output_response'] else 'no'}")
+        print(
+            f"  subject {g['subject']} {g['condition']}: critical c = {cc}, at c = {sel['c']:g} "
+            f"orders (n_a,n_be,n_bx,n_ke,n_kx) = ({sel['n_a']},{sel['n_be']},{sel['n_bx']},{sel['n_ke']},"
+            f"{sel['n_kx']}), VAF {sel['VAF']:.1f} %, output response: {'yes' if sel['has_output_response'] else 'no'}"
+        )
     print(f"report: {report.resolve()}")
     return 0
 
@@ -107,14 +126,16 @@ def cmd_demo(args) -> int:
 def cmd_plan(args) -> int:
     if args.plan is None:
         return _list_plans()
-    from ..closed_loop import margins, remnant_gain
-    from ..headless import load_plan_arg
+    from hoexp.experiment.headless import load_plan_arg
+    from hoexp.sim.closed_loop import margins, remnant_gain
 
     path, plan, _, sha = load_plan_arg(args.plan)
     print(f"{path}: valid plan {plan.name!r} (sha256 {sha[:12]})")
-    print(f"conditions: {', '.join(plan.conditions)}; run {plan.timing.n_ticks} ticks "
-          f"({plan.timing.run_in_s} s run-in + {plan.timing.measurement_window_s} s window); Kc = "
-          f"{plan.controlled_element.gain_kc}")
+    print(
+        f"conditions: {', '.join(plan.conditions)}; run {plan.timing.n_ticks} ticks "
+        f"({plan.timing.run_in_s} s run-in + {plan.timing.measurement_window_s} s window); Kc = "
+        f"{plan.controlled_element.gain_kc}"
+    )
     for s in plan.design.subjects:
         print(f"  subject {s}: {' '.join(plan.condition_order(s))}")
     if plan.simulated_pilot is not None:
@@ -128,7 +149,7 @@ def cmd_plan(args) -> int:
 
 
 def _list_plans() -> int:
-    from ..plan import PLANS_DIR, load_plan, shipped_plans
+    from hoexp.plan import PLANS_DIR, load_plan, shipped_plans
 
     print(f"shipped plans (in {PLANS_DIR}); give a name or a path to your own YAML plan:")
     for name, path in shipped_plans().items():
@@ -139,8 +160,8 @@ def _list_plans() -> int:
 
 
 def cmd_recover(args) -> int:
-    from ..errors import HoexpError
-    from ..recording import recover
+    from hoexp.errors import HoexpError
+    from hoexp.recording import recover
 
     src = Path(args.file)
     if not src.is_file():

@@ -10,8 +10,8 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-from ..errors import HoexpError
-from .common import parse_grid
+from hoexp.cli.common import parse_grid
+from hoexp.errors import HoexpError
 
 __all__ = ["add_parsers", "add_montecarlo_command", "cmd_montecarlo", "default_out"]
 
@@ -19,29 +19,47 @@ __all__ = ["add_parsers", "add_montecarlo_command", "cmd_montecarlo", "default_o
 def add_montecarlo_command(subparsers) -> None:
     """Add the ``montecarlo`` subcommand to an argparse subparsers object."""
     p = subparsers.add_parser(
-        "montecarlo", help="offline Monte Carlo study of the simulated pilot (paper Fig. 9, Table 5)",
+        "montecarlo",
+        help="offline Monte Carlo study of the simulated pilot (paper Fig. 9, Table 5)",
         description="Simulate closed-loop runs of the simulated pilot per condition and noise intensity F_n, "
-                    "identify each with the ARX/mBIC engine and summarise (fig9.csv, realizations.csv, fig9.png). "
-                    "Results are stored per realization: an interrupted study resumes, a finished one is not "
-                    "recomputed.")
+        "identify each with the ARX/mBIC engine and summarise (fig9.csv, realizations.csv, fig9.png). "
+        "Results are stored per realization: an interrupted study resumes, a finished one is not "
+        "recomputed.",
+    )
     p.add_argument("plan", help="plan file (YAML) or the name of a shipped plan")
     p.add_argument("--conditions", default=None, help="comma-separated conditions (default: all of the plan)")
-    p.add_argument("--fn", default=None, help="comma-separated noise intensities F_n "
-                   "(default: 0.05,0.1,0.15,0.2,0.25,0.3)")
+    p.add_argument(
+        "--fn", default=None, help="comma-separated noise intensities F_n (default: 0.05,0.1,0.15,0.2,0.25,0.3)"
+    )
     p.add_argument("--realizations", type=int, default=100, help="realizations per condition and F_n (default 100)")
     p.add_argument("--seed", type=int, default=None, help="study seed (default: the plan's seed)")
-    p.add_argument("--kc", type=float, default=None,
-                   help="controlled-element gain Kc (default: the plan's controlled_element.gain_kc)")
-    p.add_argument("--grid", default=None, help="ARX order grid, e.g. 'n_a=1-7,n_be=1-8,n_ke=0-12,n_bx=0-5,n_kx=0-9' "
-                   "(default: the plan's, 43,680 models for the paper plan)")
-    p.add_argument("--block-size", type=int, default=20,
-                   help="realizations simulated as one batch per task (default 20)")
-    p.add_argument("--workers", type=int, default=None,
-                   help="local workers (default: all cores; 0: run in this process)")
+    p.add_argument(
+        "--kc",
+        type=float,
+        default=None,
+        help="controlled-element gain Kc (default: the plan's controlled_element.gain_kc)",
+    )
+    p.add_argument(
+        "--grid",
+        default=None,
+        help="ARX order grid, e.g. 'n_a=1-7,n_be=1-8,n_ke=0-12,n_bx=0-5,n_kx=0-9' "
+        "(default: the plan's, 43,680 models for the paper plan)",
+    )
+    p.add_argument(
+        "--block-size", type=int, default=20, help="realizations simulated as one batch per task (default 20)"
+    )
+    p.add_argument(
+        "--workers", type=int, default=None, help="local workers (default: all cores; 0: run in this process)"
+    )
     p.add_argument("--scheduler", default=None, help="address of an existing Dask scheduler (default: a local cluster)")
     p.add_argument("--out", default=None, help="study folder (default: reports/montecarlo/<plan>-kc<Kc>)")
-    p.add_argument("--experiment", nargs="+", default=None, metavar="PATH",
-                   help="recorded sessions (files or folders) to compare with: r^2 per condition and F_n")
+    p.add_argument(
+        "--experiment",
+        nargs="+",
+        default=None,
+        metavar="PATH",
+        help="recorded sessions (files or folders) to compare with: r^2 per condition and F_n",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_montecarlo)
 
@@ -73,11 +91,11 @@ def default_out(plan_name: str, kc: float) -> Path:
 
 def cmd_montecarlo(args) -> int:
     """Run the command; returns the exit status (1 if some identifications failed)."""
-    from ..analysis.report import grid_from_plan
-    from ..montecarlo.report import montecarlo
-    from ..montecarlo.simulate import with_kc
-    from ..montecarlo.study import make_spec
-    from ..plan import load_plan, resolve_plan_path
+    from hoexp.montecarlo.report import montecarlo
+    from hoexp.montecarlo.simulate import with_kc
+    from hoexp.montecarlo.study import make_spec
+    from hoexp.plan import load_plan, resolve_plan_path
+    from hoexp.reports.report import grid_from_plan
 
     if args.workers is not None and args.workers < 0:
         raise HoexpError(f"--workers {args.workers}: give 0 (in this process) or a positive number")
@@ -85,23 +103,41 @@ def cmd_montecarlo(args) -> int:
         raise HoexpError("--workers and --scheduler exclude each other (the scheduler has its own workers)")
     plan = with_kc(load_plan(resolve_plan_path(args.plan)), args.kc)
     grid = parse_grid(args.grid) or grid_from_plan(plan)
-    spec = make_spec(plan, conditions=_split(args.conditions), f_ns=_f_ns(args.fn), realizations=args.realizations,
-                     seed=args.seed, grid=grid, block_size=args.block_size)
+    spec = make_spec(
+        plan,
+        conditions=_split(args.conditions),
+        f_ns=_f_ns(args.fn),
+        realizations=args.realizations,
+        seed=args.seed,
+        grid=grid,
+        block_size=args.block_size,
+    )
     out = Path(args.out) if args.out else default_out(plan.name, spec.kc)
     if args.experiment:
         missing = [p for p in args.experiment if not Path(p).exists()]
         if missing:
             raise HoexpError(f"--experiment: no such file or folder: {', '.join(missing)}")
-    print(f"Monte Carlo study of {plan.name}: Kc = {spec.kc:g}, conditions {', '.join(spec.conditions)}, "
-          f"F_n {', '.join(f'{f:g}' for f in spec.f_ns)}, {spec.realizations} realizations each, seed {spec.seed}, "
-          f"{grid.size} ARX models per identification -> {out}", flush=True)
+    print(
+        f"Monte Carlo study of {plan.name}: Kc = {spec.kc:g}, conditions {', '.join(spec.conditions)}, "
+        f"F_n {', '.join(f'{f:g}' for f in spec.f_ns)}, {spec.realizations} realizations each, seed {spec.seed}, "
+        f"{grid.size} ARX models per identification -> {out}",
+        flush=True,
+    )
     t0 = time.perf_counter()
-    rep = montecarlo(spec, out, experiment_paths=args.experiment, scheduler=args.scheduler, n_workers=args.workers,
-                     progress=not args.no_progress)
+    rep = montecarlo(
+        spec,
+        out,
+        experiment_paths=args.experiment,
+        scheduler=args.scheduler,
+        n_workers=args.workers,
+        progress=not args.no_progress,
+    )
     wall = time.perf_counter() - t0
     run = rep.run
-    print(f"{run.existing} realizations were stored already, {run.computed} computed in {run.wall_s:.1f} s "
-          f"(command {wall:.1f} s)")
+    print(
+        f"{run.existing} realizations were stored already, {run.computed} computed in {run.wall_s:.1f} s "
+        f"(command {wall:.1f} s)"
+    )
     if run.identify_s:
         per = sum(run.identify_s) / len(run.identify_s)
         sim = sum(run.simulate_s) / len(run.simulate_s)
@@ -109,8 +145,10 @@ def cmd_montecarlo(args) -> int:
     if rep.experiment:
         rec = sorted({k for e in rep.experiment.values() for k in e["kc"] if k is not None})
         if rec and rec != [spec.kc]:
-            print(f"note: the experiment was recorded with Kc = {', '.join(f'{k:g}' for k in rec)}, "
-                  f"the study simulates Kc = {spec.kc:g}")
+            print(
+                f"note: the experiment was recorded with Kc = {', '.join(f'{k:g}' for k in rec)}, "
+                f"the study simulates Kc = {spec.kc:g}"
+            )
     print()
     print(rep.text())
     errors = [r["error"] for r in rep.results if "error" in r]

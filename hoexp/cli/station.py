@@ -7,8 +7,8 @@ import json
 import math
 from pathlib import Path
 
-from ..errors import HoexpError
-from .common import plan_arg, serve, zenoh_args
+from hoexp.cli.common import live_view, plan_arg, run_options, serve, zenoh_args
+from hoexp.errors import HoexpError
 
 
 def add_parsers(sub) -> None:
@@ -40,35 +40,41 @@ def add_parsers(sub) -> None:
 
 
 def _loop_options(p, pilot_default="model") -> None:
-    p.add_argument("--pilot", choices=["model", "joystick", "keyboard", "mouse"], default=pilot_default,
-                   help="who flies (default: model; the console without --auto defaults to joystick)")
-    p.add_argument("--clock", choices=["realtime", "fast"], default="realtime",
-                   help="realtime: 100 Hz wall clock (default); fast: as fast as possible (tests)")
-    p.add_argument("--speed", type=float, default=1.0, help="real-time schedule speed-up (demos, tests)")
-    p.add_argument("--platform", choices=["zenoh", "model"], default="zenoh",
-                   help="zenoh: the `hoexp platform` process (default); model: the platform model in-process")
+    p.add_argument(
+        "--pilot",
+        choices=["model", "joystick", "keyboard", "mouse"],
+        default=pilot_default,
+        help="who flies (default: model; the console without --auto defaults to joystick)",
+    )
+    run_options(p, clock="realtime", platform="zenoh")
     p.add_argument("--display", action="store_true", help="show the PFD in a window")
-    p.add_argument("--f-n", type=float, default=None, help="simulated pilot's F_n (default: the plan's)")
     p.add_argument("--joystick", type=int, default=0, help="joystick device index")
     p.add_argument("--axis", type=int, default=0, help="joystick axis (the roll axis of the sidestick)")
     p.add_argument("--invert", action="store_true", help="invert the stick axis")
-    p.add_argument("--rerun", nargs="?", const="spawn", default=None, metavar="ADDR_OR_DIR",
-                   help="stream the run live to rerun: spawn a viewer, connect to ADDR, or save .rrd into a folder")
 
 
 def _opts(args):
-    from ..station import StationOptions
+    from hoexp.station.loop import StationOptions
 
-    return StationOptions(clock=args.clock, speed=args.speed, platform=args.platform, pilot=args.pilot or "model",
-                          display=args.display, station=args.station, f_n=args.f_n, joystick_index=args.joystick,
-                          joystick_axis=args.axis, invert=args.invert, rerun=args.rerun)
+    return StationOptions(
+        clock=args.clock,
+        speed=args.speed,
+        platform=args.platform,
+        pilot=args.pilot or "model",
+        display=args.display,
+        station=args.station,
+        f_n=args.f_n,
+        joystick_index=args.joystick,
+        joystick_axis=args.axis,
+        invert=args.invert,
+    )
 
 
 def cmd_run(args) -> int:
-    from ..headless import load_plan_arg
-    from ..session import NextRun
-    from ..station import EXIT_STATUS, run_one
-    from ..transport import open_session
+    from hoexp.experiment.headless import load_plan_arg
+    from hoexp.experiment.session import NextRun
+    from hoexp.station.loop import EXIT_STATUS, run_one
+    from hoexp.station.transport import open_session
 
     path, plan, text, sha = load_plan_arg(args.plan)
     if args.condition not in plan.conditions:
@@ -79,7 +85,17 @@ def cmd_run(args) -> int:
     zsession = open_session(args.endpoint, args.zenoh_config)
     nxt = NextRun(args.condition, args.kind, args.index, args.attempt, "started by hand or by the console")
     try:
-        out = run_one(path, plan, text, sha, args.subject, nxt, Path(args.recordings), _opts(args), zsession)
+        out = run_one(
+            plan,
+            text,
+            sha,
+            args.subject,
+            nxt,
+            Path(args.recordings),
+            _opts(args),
+            zsession,
+            make_live=live_view(args.rerun),
+        )
     finally:
         zsession.close()
     print(json.dumps(out), flush=True)
@@ -87,15 +103,26 @@ def cmd_run(args) -> int:
 
 
 def cmd_console(args) -> int:
-    from ..console import ConsoleController
-    from ..headless import load_plan_arg
-    from ..transport import endpoint_default
+    from hoexp.console.controller import ConsoleController
+    from hoexp.experiment.headless import load_plan_arg
+    from hoexp.station.transport import endpoint_default
 
     path, plan, _, _ = load_plan_arg(args.plan)
     subject = args.subject or (plan.design.subjects[0] if args.auto else None)
-    loop_args = ["--clock", args.clock, "--speed", str(args.speed), "--platform", args.platform,
-                 "--pilot", args.pilot or ("model" if args.auto else "joystick"),
-                 "--joystick", str(args.joystick), "--axis", str(args.axis)]
+    loop_args = [
+        "--clock",
+        args.clock,
+        "--speed",
+        str(args.speed),
+        "--platform",
+        args.platform,
+        "--pilot",
+        args.pilot or ("model" if args.auto else "joystick"),
+        "--joystick",
+        str(args.joystick),
+        "--axis",
+        str(args.axis),
+    ]
     if args.invert:
         loop_args.append("--invert")
     if args.rerun:
@@ -106,11 +133,12 @@ def cmd_console(args) -> int:
         loop_args += ["--f-n", str(args.f_n)]
     endpoint = args.endpoint or endpoint_default()
     if not args.auto:
-        from ..console_tui import run_tui
+        from hoexp.console.tui import run_tui
 
         return run_tui(path, plan, subject, Path(args.recordings), endpoint, args.station, loop_args)
-    ctl = ConsoleController(path, plan, subject, Path(args.recordings), endpoint=endpoint, station=args.station,
-                            loop_args=loop_args)
+    ctl = ConsoleController(
+        path, plan, subject, Path(args.recordings), endpoint=endpoint, station=args.station, loop_args=loop_args
+    )
     try:
         print(f"console --auto: {plan.name} subject {subject}, order {' '.join(ctl.order)}", flush=True)
         progress = ctl.run_auto()
@@ -118,16 +146,21 @@ def cmd_console(args) -> int:
         ctl.close()
     for p in progress:
         mean = sum(p.measurement_rms) / len(p.measurement_rms) if p.measurement_rms else math.nan
-        print(f"  {p.condition}: {len(p.training_rms)} training, {len(p.measurement_rms)} measurement, "
-              f"mean RMS e {mean:.3f} deg; {p.decision}")
+        print(
+            f"  {p.condition}: {len(p.training_rms)} training, {len(p.measurement_rms)} measurement, "
+            f"mean RMS e {mean:.3f} deg; {p.decision}"
+        )
     print(f"recordings: {ctl.session_dir}")
     return 0
 
 
 def cmd_platform(args) -> int:
-    from ..headless import load_plan_arg
-    from ..platform_link import PlatformServer
+    from hoexp.experiment.headless import load_plan_arg
+    from hoexp.station.platform_link import PlatformServer
 
     _, plan, _, _ = load_plan_arg(args.plan)
-    return serve(args, lambda z: PlatformServer(z, args.station, plan.platform, plan.timing.tick_rate_hz),
-                 f"platform ready: station {args.station}, delay {plan.platform.delay_s * 1000:.0f} ms")
+    return serve(
+        args,
+        lambda z: PlatformServer(z, args.station, plan.platform, plan.timing.tick_rate_hz),
+        f"platform ready: station {args.station}, delay {plan.platform.delay_s * 1000:.0f} ms",
+    )

@@ -21,30 +21,52 @@ experiment_curves, r_squared, compare_with_experiment
     Experiment curves from recordings and the coefficient of determination.
 """
 
-from .compare import (
-                    best_f_n,
-                    compare_with_experiment,
-                    experiment_curves,
-                    pearson_r2,
-                    r_squared,
+from hoexp.montecarlo.compare import (
+    best_f_n,
+    compare_with_experiment,
+    experiment_curves,
+    pearson_r2,
+    r_squared,
 )
-from .report import Report, montecarlo, write_report
-from .simulate import WindowSignals, realization_seed, simulate_block, with_kc
-from .study import (
-                    DEFAULT_F_NS,
-                    SELECTED_C,
-                    StudyRun,
-                    StudySpec,
-                    load_results,
-                    make_spec,
-                    missing_realizations,
-                    result_path,
-                    run_block,
-                    run_study,
+from hoexp.montecarlo.report import Report, montecarlo, write_report
+from hoexp.montecarlo.simulate import WindowSignals, realization_seed, simulate_block, with_kc
+from hoexp.montecarlo.study import (
+    DEFAULT_F_NS,
+    SELECTED_C,
+    StudyRun,
+    StudySpec,
+    load_results,
+    make_spec,
+    missing_realizations,
+    result_path,
+    run_block,
+    run_study,
 )
-from .summary import Curve, curves
+from hoexp.montecarlo.summary import Curve, curves
 
-__all__ = ["DEFAULT_F_NS", "SELECTED_C", "Curve", "Report", "StudyRun", "StudySpec", "WindowSignals", "best_f_n",
-    "compare_with_experiment", "curves", "experiment_curves", "load_results", "make_spec", "missing_realizations",
-    "montecarlo", "pearson_r2", "r_squared", "realization_seed", "result_path", "run_block", "run_study",
-    "simulate_block", "with_kc", "write_report"]
+__all__ = [
+    "DEFAULT_F_NS",
+    "SELECTED_C",
+    "Curve",
+    "Report",
+    "StudyRun",
+    "StudySpec",
+    "WindowSignals",
+    "best_f_n",
+    "compare_with_experiment",
+    "curves",
+    "experiment_curves",
+    "load_results",
+    "make_spec",
+    "missing_realizations",
+    "montecarlo",
+    "pearson_r2",
+    "r_squared",
+    "realization_seed",
+    "result_path",
+    "run_block",
+    "run_study",
+    "simulate_block",
+    "with_kc",
+    "write_report",
+]

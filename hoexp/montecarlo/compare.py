@@ -25,12 +25,20 @@ from pathlib import Path
 
 import numpy as np
 
-from ..analysis.report import C_SWEEP, analyze_average, measurement_runs
-from ..errors import HoexpError, RecordingError
-from .summary import Curve
+from hoexp.errors import HoexpError, RecordingError
+from hoexp.montecarlo.summary import Curve
+from hoexp.reports.report import C_SWEEP, analyze_average, measurement_runs
 
-__all__ = ["best_f_n", "compare_with_experiment", "experiment_curves", "format_r2_table", "pearson_r2", "r_squared",
-           "write_experiment", "write_r2"]
+__all__ = [
+    "best_f_n",
+    "compare_with_experiment",
+    "experiment_curves",
+    "format_r2_table",
+    "pearson_r2",
+    "r_squared",
+    "write_experiment",
+    "write_r2",
+]
 
 
 def r_squared(simulation, experiment) -> float:
@@ -62,8 +70,8 @@ def pearson_r2(simulation, experiment) -> float:
 
 def run_key(path) -> tuple[str, str, float | None]:
     """(condition, subject, Kc of the recorded plan or None) of one recording."""
-    from ..plan import parse_plan
-    from ..recording import read_run
+    from hoexp.plan import parse_plan
+    from hoexp.recording import read_run
 
     md = read_run(path).metadata
     kc = None
@@ -126,12 +134,16 @@ def experiment_curves(paths, grid, *, client=None) -> dict[str, dict]:
         resp = np.array([r["sweep"]["output_response"] for r in items], float)
         vaf = np.array([r["sweep"]["vaf"] for r in items], float)
         if resp.shape[1] != C_SWEEP.size:
-            raise RecordingError(f"--experiment: the sweep of {cond} has {resp.shape[1]} points, expected "
-                                 f"{C_SWEEP.size}")
-        out[cond] = dict(curve=Curve(C_SWEEP.copy(), resp.mean(axis=0), np.nanmean(vaf, axis=0), len(items)),
-                         subjects=[r["subject"] for r in items], n_runs=[r["n_runs"] for r in items],
-                         critical_c=[r["critical_c"] for r in items],
-                         kc=sorted({k for key in keys if key[0] == cond for k in kcs[key]}, key=str))
+            raise RecordingError(
+                f"--experiment: the sweep of {cond} has {resp.shape[1]} points, expected {C_SWEEP.size}"
+            )
+        out[cond] = dict(
+            curve=Curve(C_SWEEP.copy(), resp.mean(axis=0), np.nanmean(vaf, axis=0), len(items)),
+            subjects=[r["subject"] for r in items],
+            n_runs=[r["n_runs"] for r in items],
+            critical_c=[r["critical_c"] for r in items],
+            kc=sorted({k for key in keys if key[0] == cond for k in kcs[key]}, key=str),
+        )
     return out
 
 
@@ -149,9 +161,17 @@ def compare_with_experiment(sim: dict[tuple[str, float], Curve], experiment: dic
         if cond not in experiment:
             continue
         exp = experiment[cond]["curve"]
-        rows.append(dict(condition=cond, f_n=f_n, r2=r_squared(cur.fraction, exp.fraction),
-                         pearson_r2=pearson_r2(cur.fraction, exp.fraction), n_subjects=exp.n,
-                         n_realizations=cur.n, best=False))
+        rows.append(
+            dict(
+                condition=cond,
+                f_n=f_n,
+                r2=r_squared(cur.fraction, exp.fraction),
+                pearson_r2=pearson_r2(cur.fraction, exp.fraction),
+                n_subjects=exp.n,
+                n_realizations=cur.n,
+                best=False,
+            )
+        )
     best = best_f_n(rows)
     for r in rows:
         r["best"] = best.get(r["condition"]) == r["f_n"]
@@ -181,8 +201,15 @@ def write_r2(path: Path, rows: list[dict]) -> Path:
         w = csv.DictWriter(fh, fieldnames=fields)
         w.writeheader()
         for r in rows:
-            w.writerow({**r, "f_n": f"{r['f_n']:g}", "r2": f"{r['r2']:.4f}",
-                        "pearson_r2": f"{r['pearson_r2']:.4f}", "best": int(r["best"])})
+            w.writerow(
+                {
+                    **r,
+                    "f_n": f"{r['f_n']:g}",
+                    "r2": f"{r['r2']:.4f}",
+                    "pearson_r2": f"{r['pearson_r2']:.4f}",
+                    "best": int(r["best"]),
+                }
+            )
     return path
 
 

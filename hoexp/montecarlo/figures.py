@@ -17,7 +17,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from .summary import Curve
+from hoexp.montecarlo.summary import Curve
 
 __all__ = ["fig9", "fig9_kc"]
 
@@ -68,8 +68,15 @@ def _style(ax, cond: str, description: str, xmax: float) -> None:
     ax.grid(alpha=0.3)
 
 
-def fig9(sim: dict[tuple[str, float], Curve], path, *, experiment: dict | None = None, kc: float | None = None,
-         descriptions: dict | None = None, title: str = "") -> Path:
+def fig9(
+    sim: dict[tuple[str, float], Curve],
+    path,
+    *,
+    experiment: dict | None = None,
+    kc: float | None = None,
+    descriptions: dict | None = None,
+    title: str = "",
+) -> Path:
     """Paper Fig. 9: per condition, the output-response percentage versus c for every F_n.
 
     Parameters
@@ -112,8 +119,14 @@ def fig9(sim: dict[tuple[str, float], Curve], path, *, experiment: dict | None =
     return Path(path)
 
 
-def fig9_kc(studies: dict[float, dict[tuple[str, float], Curve]], path, *, f_ns=None,
-            experiment: dict | None = None, title: str = "") -> Path:
+def fig9_kc(
+    studies: dict[float, dict[tuple[str, float], Curve]],
+    path,
+    *,
+    f_ns=None,
+    experiment: dict | None = None,
+    title: str = "",
+) -> Path:
     """Selection curves of studies at different Kc overlaid (solid, dashed, ... per Kc).
 
     Parameters
@@ -137,15 +150,23 @@ def fig9_kc(studies: dict[float, dict[tuple[str, float], Curve]], path, *, f_ns=
         drawn = []
         exp = (experiment or {}).get(cond)
         if exp is not None:
-            ax.plot(exp["curve"].c, 100 * exp["curve"].fraction, color="0.6", lw=5, alpha=0.8,
-                    label="experiment", zorder=1)
+            ax.plot(
+                exp["curve"].c, 100 * exp["curve"].fraction, color="0.6", lw=5, alpha=0.8, label="experiment", zorder=1
+            )
             drawn.append(exp["curve"])
         for j, kc in enumerate(kcs):
             for f in f_ns:
                 cur = studies[kc].get((cond, f))
                 if cur is not None:
-                    ax.plot(cur.c, 100 * cur.fraction, color=colors[f], ls=styles[j % len(styles)], lw=1.4,
-                            label=f"Kc = {kc:g}, $F_n$ = {f:g}", zorder=2)
+                    ax.plot(
+                        cur.c,
+                        100 * cur.fraction,
+                        color=colors[f],
+                        ls=styles[j % len(styles)],
+                        lw=1.4,
+                        label=f"Kc = {kc:g}, $F_n$ = {f:g}",
+                        zorder=2,
+                    )
                     drawn.append(cur)
         _style(ax, cond, "", _x_max(drawn))
     _legend(fig, axes)

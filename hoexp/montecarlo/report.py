@@ -18,16 +18,16 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .compare import (
+from hoexp.montecarlo.compare import (
     compare_with_experiment,
     experiment_curves,
     format_r2_table,
     write_experiment,
     write_r2,
 )
-from .figures import fig9
-from .study import StudyRun, StudySpec, load_results, run_study
-from .summary import (
+from hoexp.montecarlo.figures import fig9
+from hoexp.montecarlo.study import StudyRun, StudySpec, load_results, run_study
+from hoexp.montecarlo.summary import (
     critical_c_quartiles,
     curves,
     format_summary,
@@ -89,8 +89,17 @@ def write_report(spec: StudySpec, out, *, experiment: dict | None = None, run: S
     return rep
 
 
-def montecarlo(spec: StudySpec, out, *, experiment_paths=None, client=None, scheduler: str | None = None,
-               n_workers: int | None = None, progress: bool = True, on_result=None) -> Report:
+def montecarlo(
+    spec: StudySpec,
+    out,
+    *,
+    experiment_paths=None,
+    client=None,
+    scheduler: str | None = None,
+    n_workers: int | None = None,
+    progress: bool = True,
+    on_result=None,
+) -> Report:
     """Run (or resume) the study, identify the experiment's subject averages, write the report.
 
     Parameters
@@ -109,7 +118,7 @@ def montecarlo(spec: StudySpec, out, *, experiment_paths=None, client=None, sche
     """
     own = client is None and not (n_workers == 0 and scheduler is None)
     if own:
-        from ..parallel import open_client
+        from hoexp.parallel import open_client
 
         client = open_client(scheduler, n_workers)
     try:
@@ -119,7 +128,7 @@ def montecarlo(spec: StudySpec, out, *, experiment_paths=None, client=None, sche
             experiment = experiment_curves(experiment_paths, spec.grid, client=client)
     finally:
         if own:
-            from ..parallel import close_client
+            from hoexp.parallel import close_client
 
             close_client(client)
     return write_report(spec, out, experiment=experiment, run=run)

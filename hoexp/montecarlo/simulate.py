@@ -16,12 +16,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..clock import FastClock, run_ticks
-from ..errors import HoexpError
-from ..inputs import ModelPilotSource
-from ..plan import Plan
-from ..platform import PlatformModel
-from ..tick import TrackingLoop
+from hoexp.errors import HoexpError
+from hoexp.plan import Plan
+from hoexp.sim.clock import FastClock, run_ticks
+from hoexp.sim.platform import PlatformModel
+from hoexp.sim.sources import ModelPilotSource
+from hoexp.sim.tick import TrackingLoop
 
 __all__ = ["WindowSignals", "f_n_key", "realization_seed", "simulate_block", "with_kc"]
 

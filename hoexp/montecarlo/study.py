@@ -25,16 +25,26 @@ from pathlib import Path
 
 import numpy as np
 
-from ..analysis.grid import ArxGrid
-from ..analysis.identification import identify
-from ..analysis.report import C_SWEEP
-from ..closed_loop import remnant_gain
-from ..errors import HoexpError
-from ..plan import Plan
-from .simulate import f_n_key, realization_seed, simulate_block
+from hoexp.analysis.grid import ArxGrid
+from hoexp.analysis.identification import identify
+from hoexp.errors import HoexpError
+from hoexp.montecarlo.simulate import f_n_key, realization_seed, simulate_block
+from hoexp.plan import Plan
+from hoexp.reports.report import C_SWEEP
+from hoexp.sim.closed_loop import remnant_gain
 
-__all__ = ["DEFAULT_F_NS", "SELECTED_C", "StudyRun", "StudySpec", "load_results", "make_spec",
-           "missing_realizations", "result_path", "run_block", "run_study"]
+__all__ = [
+    "DEFAULT_F_NS",
+    "SELECTED_C",
+    "StudyRun",
+    "StudySpec",
+    "load_results",
+    "make_spec",
+    "missing_realizations",
+    "result_path",
+    "run_block",
+    "run_study",
+]
 
 DEFAULT_F_NS = (0.05, 0.1, 0.15, 0.2, 0.25, 0.3)
 """The paper's six noise intensity levels."""
@@ -81,8 +91,16 @@ class StudySpec:
         return len(self.conditions) * len(self.f_ns) * self.realizations
 
 
-def make_spec(plan: Plan, *, conditions=None, f_ns=None, realizations: int = 100, seed: int | None = None,
-              grid: ArxGrid | None = None, block_size: int = 20) -> StudySpec:
+def make_spec(
+    plan: Plan,
+    *,
+    conditions=None,
+    f_ns=None,
+    realizations: int = 100,
+    seed: int | None = None,
+    grid: ArxGrid | None = None,
+    block_size: int = 20,
+) -> StudySpec:
     """Check the study's settings against the plan and compute K_n for every (condition, F_n).
 
     Parameters
@@ -112,8 +130,9 @@ def make_spec(plan: Plan, *, conditions=None, f_ns=None, realizations: int = 100
     conditions = tuple(conditions or allowed)
     bad = [c for c in conditions if c not in plan.conditions]
     if bad:
-        raise HoexpError(f"--conditions: unknown condition(s) {', '.join(bad)} in plan {plan.name!r} "
-                         f"(allowed: {', '.join(allowed)})")
+        raise HoexpError(
+            f"--conditions: unknown condition(s) {', '.join(bad)} in plan {plan.name!r} (allowed: {', '.join(allowed)})"
+        )
     if len(set(conditions)) != len(conditions):
         raise HoexpError(f"--conditions: a condition is listed twice: {', '.join(conditions)}")
     f_ns = tuple(DEFAULT_F_NS if f_ns is None else f_ns)
@@ -170,20 +189,35 @@ def _identify_one(signals, i: int, grid: ArxGrid) -> dict:
     selected = []
     for c in SELECTED_C:
         m = ident.selected(c)
-        selected.append(dict(c=c, orders=[m.n_a, m.n_be, m.n_bx, m.n_ke, m.n_kx], d=m.d,
-                             VAF=round(float(m.VAF), 6), has_output_response=bool(m.has_output_response)))
+        selected.append(
+            dict(
+                c=c,
+                orders=[m.n_a, m.n_be, m.n_bx, m.n_ke, m.n_kx],
+                d=m.d,
+                VAF=round(float(m.VAF), 6),
+                has_output_response=bool(m.has_output_response),
+            )
+        )
     c_lo, _, rows = ident.selection_breakpoints()
     tab = ident.models
-    envelope = [[float(lo), *(int(tab[r][k]) for k in ("n_a", "n_be", "n_bx", "n_ke", "n_kx")),
-                 round(float(tab[r]["VAF"]), 6)] for lo, r in zip(c_lo, rows)]
-    return dict(n_models=int(ident.size), N=int(ident.N), critical_c=_finite(float(ident.critical_c)),
-                selected=selected, envelope=envelope,
-                output_response=ident.output_response(C_SWEEP).astype(int).tolist(),
-                vaf=np.round(ident.vaf(C_SWEEP), 4).tolist())
+    envelope = [
+        [float(lo), *(int(tab[r][k]) for k in ("n_a", "n_be", "n_bx", "n_ke", "n_kx")), round(float(tab[r]["VAF"]), 6)]
+        for lo, r in zip(c_lo, rows)
+    ]
+    return dict(
+        n_models=int(ident.size),
+        N=int(ident.N),
+        critical_c=_finite(float(ident.critical_c)),
+        selected=selected,
+        envelope=envelope,
+        output_response=ident.output_response(C_SWEEP).astype(int).tolist(),
+        vaf=np.round(ident.vaf(C_SWEEP), 4).tolist(),
+    )
 
 
-def run_block(plan: Plan, grid: ArxGrid, condition: str, f_n: float, k_n: float, seed: int,
-              realizations, fingerprint: str) -> list[dict]:
+def run_block(
+    plan: Plan, grid: ArxGrid, condition: str, f_n: float, k_n: float, seed: int, realizations, fingerprint: str
+) -> list[dict]:
     """One task: simulate `realizations` of one condition and F_n as a batch, identify each.
 
     Runs on a Dask worker (or in-process). Returns one JSON-ready dict per realization; a
@@ -197,11 +231,21 @@ def run_block(plan: Plan, grid: ArxGrid, condition: str, f_n: float, k_n: float,
     f_meas = sig.f_n_measured
     out = []
     for i, r in enumerate(realizations):
-        head = dict(condition=condition, f_n=f_n, k_n=float(k_n), kc=float(plan.controlled_element.gain_kc),
-                    realization=r, seed=int(seed), entropy=[int(v) for v in seeds[i].entropy],
-                    plan_name=plan.name, plan_fingerprint=fingerprint, grid_size=int(grid.size),
-                    f_n_measured=round(float(f_meas[i]), 6),
-                    rms_e_deg=round(float(np.sqrt(np.mean(sig.e[i] ** 2))), 6), simulate_s=round(sim_s, 6))
+        head = dict(
+            condition=condition,
+            f_n=f_n,
+            k_n=float(k_n),
+            kc=float(plan.controlled_element.gain_kc),
+            realization=r,
+            seed=int(seed),
+            entropy=[int(v) for v in seeds[i].entropy],
+            plan_name=plan.name,
+            plan_fingerprint=fingerprint,
+            grid_size=int(grid.size),
+            f_n_measured=round(float(f_meas[i]), 6),
+            rms_e_deg=round(float(np.sqrt(np.mean(sig.e[i] ** 2))), 6),
+            simulate_s=round(sim_s, 6),
+        )
         t1 = time.perf_counter()
         try:
             head.update(_identify_one(sig, i, grid))
@@ -220,9 +264,14 @@ def _write_atomic(path: Path, data: dict) -> None:
 
 
 def _study_metadata(spec: StudySpec) -> dict:
-    return dict(plan_name=spec.plan.name, plan_fingerprint=plan_fingerprint(spec.plan), kc=spec.kc,
-                grid=grid_dict(spec.grid), grid_size=spec.grid.size,
-                c_sweep=dict(start=float(C_SWEEP[0]), stop=float(C_SWEEP[-1]), n=int(C_SWEEP.size)))
+    return dict(
+        plan_name=spec.plan.name,
+        plan_fingerprint=plan_fingerprint(spec.plan),
+        kc=spec.kc,
+        grid=grid_dict(spec.grid),
+        grid_size=spec.grid.size,
+        c_sweep=dict(start=float(C_SWEEP[0]), stop=float(C_SWEEP[-1]), n=int(C_SWEEP.size)),
+    )
 
 
 def prepare_folder(spec: StudySpec, out) -> Path:
@@ -240,11 +289,16 @@ def prepare_folder(spec: StudySpec, out) -> Path:
         out.mkdir(parents=True, exist_ok=True)
         if path.exists():
             old = json.loads(path.read_text(encoding="utf-8"))
-            for key, what in (("kc", "Kc"), ("plan_fingerprint", "plan (Table 4, forcing, timing, platform)"),
-                              ("grid", "ARX grid")):
+            for key, what in (
+                ("kc", "Kc"),
+                ("plan_fingerprint", "plan (Table 4, forcing, timing, platform)"),
+                ("grid", "ARX grid"),
+            ):
                 if old.get(key) != meta[key]:
-                    raise HoexpError(f"{out}: this folder holds results computed with another {what} "
-                                     f"({old.get(key)!r} instead of {meta[key]!r}); use another --out")
+                    raise HoexpError(
+                        f"{out}: this folder holds results computed with another {what} "
+                        f"({old.get(key)!r} instead of {meta[key]!r}); use another --out"
+                    )
         else:
             _write_atomic(path, meta)
         for stale in out.glob("results/*/*/.*.tmp"):  # left by a process killed mid-write
@@ -258,8 +312,13 @@ def prepare_folder(spec: StudySpec, out) -> Path:
 
 def missing_realizations(spec: StudySpec, out) -> list[tuple[str, float, int]]:
     """The (condition, F_n, realization) of the study without a result file in `out`."""
-    return [(c, f, r) for c in spec.conditions for f in spec.f_ns for r in range(spec.realizations)
-            if not result_path(out, c, f, r, spec.seed).exists()]
+    return [
+        (c, f, r)
+        for c in spec.conditions
+        for f in spec.f_ns
+        for r in range(spec.realizations)
+        if not result_path(out, c, f, r, spec.seed).exists()
+    ]
 
 
 def _tasks(spec: StudySpec, todo) -> list[tuple]:
@@ -270,7 +329,7 @@ def _tasks(spec: StudySpec, todo) -> list[tuple]:
     tasks = []
     for (c, f), rs in by_level.items():
         for i in range(0, len(rs), spec.block_size):
-            tasks.append((spec.plan, spec.grid, c, f, spec.k_n[(c, f)], spec.seed, rs[i:i + spec.block_size], fp))
+            tasks.append((spec.plan, spec.grid, c, f, spec.k_n[(c, f)], spec.seed, rs[i : i + spec.block_size], fp))
     return tasks
 
 
@@ -288,8 +347,16 @@ class StudyRun:
     simulate_s: list = field(default_factory=list)
 
 
-def run_study(spec: StudySpec, out, *, client=None, scheduler: str | None = None, n_workers: int | None = None,
-              progress: bool = True, on_result=None) -> StudyRun:
+def run_study(
+    spec: StudySpec,
+    out,
+    *,
+    client=None,
+    scheduler: str | None = None,
+    n_workers: int | None = None,
+    progress: bool = True,
+    on_result=None,
+) -> StudyRun:
     """Compute every missing realization of `spec` into `out`.
 
     Parameters
@@ -321,8 +388,14 @@ def run_study(spec: StudySpec, out, *, client=None, scheduler: str | None = None
         return run
     from tqdm import tqdm
 
-    bar = tqdm(total=spec.total, initial=run.existing, desc=f"Monte Carlo Kc={spec.kc:g}", unit="run",
-               disable=not progress, smoothing=0.05)
+    bar = tqdm(
+        total=spec.total,
+        initial=run.existing,
+        desc=f"Monte Carlo Kc={spec.kc:g}",
+        unit="run",
+        disable=not progress,
+        smoothing=0.05,
+    )
     t0 = time.perf_counter()
 
     def store(results):
@@ -351,7 +424,7 @@ def run_study(spec: StudySpec, out, *, client=None, scheduler: str | None = None
 
 
 def _on_dask(tasks, store, client, scheduler, n_workers) -> None:
-    from ..parallel import as_completed, close_client, open_client
+    from hoexp.parallel import as_completed, close_client, open_client
 
     own = client is None
     client = client or open_client(scheduler, n_workers)

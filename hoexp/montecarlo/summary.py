@@ -18,8 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..analysis.report import C_SWEEP
-from .study import SELECTED_C
+from hoexp.montecarlo.study import SELECTED_C
+from hoexp.reports.report import C_SWEEP
 
 __all__ = ["FIG9_COLUMNS", "Curve", "critical_c_quartiles", "curves", "read_folder", "write_fig9", "write_realizations"]
 
@@ -89,10 +89,11 @@ def write_fig9(path: Path, curve_map: dict[tuple[str, float], Curve]) -> Path:
     return path
 
 
-REALIZATION_COLUMNS = (["condition", "f_n", "k_n", "kc", "realization", "seed", "critical_c", "f_n_measured",
-                        "rms_e_deg"]
-                       + [f"c{c:g}_{k}" for c in SELECTED_C for k in ("orders", "vaf", "output_response")]
-                       + ["error"])
+REALIZATION_COLUMNS = (
+    ["condition", "f_n", "k_n", "kc", "realization", "seed", "critical_c", "f_n_measured", "rms_e_deg"]
+    + [f"c{c:g}_{k}" for c in SELECTED_C for k in ("orders", "vaf", "output_response")]
+    + ["error"]
+)
 
 
 def write_realizations(path: Path, results: list[dict]) -> Path:
@@ -101,8 +102,10 @@ def write_realizations(path: Path, results: list[dict]) -> Path:
         w = csv.DictWriter(fh, fieldnames=REALIZATION_COLUMNS)
         w.writeheader()
         for r in results:
-            row = {k: r.get(k) for k in ("condition", "realization", "seed", "critical_c", "f_n_measured",
-                                         "rms_e_deg", "error")}
+            row = {
+                k: r.get(k)
+                for k in ("condition", "realization", "seed", "critical_c", "f_n_measured", "rms_e_deg", "error")
+            }
             row.update(f_n=f"{r['f_n']:g}", k_n=_num(r["k_n"], 6), kc=f"{r['kc']:g}")
             for s in r.get("selected", []):
                 tag = f"c{s['c']:g}"
@@ -126,8 +129,9 @@ def critical_c_quartiles(results: list[dict]) -> dict[tuple[str, float], tuple[f
 def format_summary(curve_map: dict[tuple[str, float], Curve], quartiles) -> str:
     """Plain-text table: output-response percentage at c = 1, 3, 5, 10 and the median critical c."""
     idx = [int(np.argmin(np.abs(C_SWEEP - c))) for c in SELECTED_C]
-    head = ("condition  F_n    n   " + "".join(f"H_px% c={c:<4g}" for c in SELECTED_C)
-            + "  critical c (q25 / median / q75)")
+    head = (
+        "condition  F_n    n   " + "".join(f"H_px% c={c:<4g}" for c in SELECTED_C) + "  critical c (q25 / median / q75)"
+    )
     lines = [head]
     for (cond, f_n), cur in curve_map.items():
         q = quartiles.get((cond, f_n), (math.nan,) * 3)

@@ -23,7 +23,7 @@ from mcap.records import Channel
 from hoexp.errors import RecordingError
 from hoexp.recording.recover import Scan, scan_file
 from hoexp.recording.schema import LEVELS, LOG_SCHEMA, RUN_INFO_SCHEMA, TICK_SCHEMA, message_class
-from hoexp.sample import TICK_FIELDS
+from hoexp.sim.signals import TICK_FIELDS
 
 __all__ = ["Run", "expand_paths", "iter_runs", "read_run"]
 
@@ -39,7 +39,7 @@ class Run:
     path : Path
         The file read.
     signals : dict of str to numpy.ndarray
-        One array per tick field (:data:`hoexp.sample.TICK_FIELDS` and any other field in the
+        One array per tick field (:data:`hoexp.sim.signals.TICK_FIELDS` and any other field in the
         file's schema): ``k`` int64, ``in_window`` bool, the rest float64, in tick order.
     metadata : dict
         The ``hoexp.RunInfo`` fields (``run_index`` and ``seed`` as int, the rest str).
@@ -72,6 +72,11 @@ class Run:
         """Number of ticks read."""
         return len(self.signals["k"])
 
+    @property
+    def end_event(self) -> dict[str, Any] | None:
+        """The last ``run_end`` event (status, reason, ticks, RMS e, ...), or None for a run cut short."""
+        return next((e for e in reversed(self.events) if e.get("kind") == "run_end"), None)
+
     def window(self) -> dict[str, np.ndarray]:
         """Return the signals restricted to the measurement window (``in_window`` True)."""
         mask = self.signals["in_window"]
@@ -83,9 +88,7 @@ def _decode_ticks(scan: Scan, tick_channel: Channel, notes: list[str]) -> dict[s
     if schema is None or schema.encoding != "protobuf" or tick_channel.message_encoding != "protobuf":
         raise RecordingError(f"recording {scan.path}: the /tick channel is not protobuf-encoded")
     if schema.name != TICK_SCHEMA:
-        raise RecordingError(
-            f"recording {scan.path}: /tick carries {schema.name!r}, expected {TICK_SCHEMA!r}"
-        )
+        raise RecordingError(f"recording {scan.path}: /tick carries {schema.name!r}, expected {TICK_SCHEMA!r}")
     cls = message_class(schema)
     names = [f.name for f in cls.DESCRIPTOR.fields]
     missing = [name for name in TICK_FIELDS if name not in names]
@@ -255,9 +258,7 @@ def expand_paths(paths: str | os.PathLike[str] | Iterable[str | os.PathLike[str]
         if item.is_dir():
             found = sorted(p for p in item.rglob("*.mcap") if p.is_file())
             present = set(found)
-            out.extend(
-                p for p in found if p.with_name(p.stem + ".recovered.mcap") not in present
-            )
+            out.extend(p for p in found if p.with_name(p.stem + ".recovered.mcap") not in present)
         elif item.exists():
             out.append(item)
         else:

@@ -103,9 +103,8 @@ def _chunk_records(chunk: Chunk, scan: Scan) -> list[Message]:
         raise ValueError(f"unsupported chunk compression {chunk.compression!r}")
     if len(data) != chunk.uncompressed_size:
         raise ValueError("chunk is shorter than its declared size")
-    if chunk.uncompressed_crc:
-        if zlib.crc32(data) != chunk.uncompressed_crc:
-            raise ValueError("chunk CRC mismatch")
+    if chunk.uncompressed_crc and zlib.crc32(data) != chunk.uncompressed_crc:
+        raise ValueError("chunk CRC mismatch")
     view = memoryview(data)
     pos, end = 0, len(data)
     schemas: list[Schema] = []
@@ -158,11 +157,9 @@ def scan_file(path: str | os.PathLike[str]) -> Scan:
         raise RecordingError(f"recording {path} is not a file")
     size = path.stat().st_size
     if size == 0:
-        raise RecordingError(
-            f"recording {path} is empty (0 bytes): nothing reached the disk before the writer stopped"
-        )
+        raise RecordingError(f"recording {path} is empty (0 bytes): nothing reached the disk before the writer stopped")
     try:
-        fh = open(path, "rb")
+        fh = open(path, "rb")  # noqa: SIM115  (closed by the caller's finally)
     except OSError as err:
         raise RecordingError(f"cannot open recording {path}: {err.strerror or err}") from None
     with fh:
@@ -178,9 +175,7 @@ def scan_file(path: str | os.PathLike[str]) -> Scan:
         except Exception:
             header = None
         if not isinstance(header, Header):
-            raise RecordingError(
-                f"recording {path} is truncated or corrupt inside the MCAP header ({size} bytes)"
-            )
+            raise RecordingError(f"recording {path} is truncated or corrupt inside the MCAP header ({size} bytes)")
         scan = Scan(path=path, header=header, size=size, good_bytes=fh.tell())
         seen_footer = False
         try:
@@ -265,9 +260,7 @@ def _last_tick(scan: Scan) -> tuple[int, float | None, int | None]:
         raise RecordingError(f"recording {scan.path}: the /tick channel has no {TICK_SCHEMA} schema")
     ticks = [m for m in scan.messages if m.channel_id == channel.id]
     info = scan.channel("/run/info")
-    start_ns = next(
-        (m.log_time for m in scan.messages if info is not None and m.channel_id == info.id), None
-    )
+    start_ns = next((m.log_time for m in scan.messages if info is not None and m.channel_id == info.id), None)
     if not ticks:
         return 0, None, start_ns
     try:
@@ -287,14 +280,9 @@ def _write(scan: Scan, fh, report: RecoveryReport, start_ns: int | None) -> None
     writer = Writer(fh, compression=CompressionType.LZ4)
     library = f"{scan.header.library}; recovered by hoexp/{__version__}".lstrip("; ")
     writer.start(profile=scan.header.profile, library=library)
-    schema_ids = {
-        old: writer.register_schema(s.name, s.encoding, s.data)
-        for old, s in sorted(scan.schemas.items())
-    }
+    schema_ids = {old: writer.register_schema(s.name, s.encoding, s.data) for old, s in sorted(scan.schemas.items())}
     channel_ids = {
-        old: writer.register_channel(
-            c.topic, c.message_encoding, schema_ids.get(c.schema_id, 0), dict(c.metadata)
-        )
+        old: writer.register_channel(c.topic, c.message_encoding, schema_ids.get(c.schema_id, 0), dict(c.metadata))
         for old, c in sorted(scan.channels.items())
     }
     for record in scan.metadata:
@@ -310,8 +298,10 @@ def _write(scan: Scan, fh, report: RecoveryReport, start_ns: int | None) -> None
         last_ns = max(last_ns, m.log_time)
         if events is not None and m.channel_id == events.id:
             n_events += 1
-    if events is None or scan.schemas.get(events.schema_id) is None or (
-        scan.schemas[events.schema_id].name != LOG_SCHEMA
+    if (
+        events is None
+        or scan.schemas.get(events.schema_id) is None
+        or (scan.schemas[events.schema_id].name != LOG_SCHEMA)
     ):
         log_schema = writer.register_schema(LOG_SCHEMA, "protobuf", file_descriptor_set(Log))
         event_cid = writer.register_channel("/run/events", "protobuf", log_schema)
@@ -376,7 +366,7 @@ def recover(src: str | os.PathLike[str], dst: str | os.PathLike[str] | None = No
     )
     try:
         dst.parent.mkdir(parents=True, exist_ok=True)
-        fh = open(dst, "xb")
+        fh = open(dst, "xb")  # noqa: SIM115  (closed below, also on error)
     except FileExistsError:
         raise RecordingError(f"cannot recover {src}: {dst} already exists and is never overwritten") from None
     except OSError as err:

@@ -39,7 +39,7 @@ from google.protobuf.descriptor import FileDescriptor
 
 from hoexp import __version__
 from hoexp.errors import RecordingError
-from hoexp.sample import TICK_FIELDS
+from hoexp.sim.signals import SIGNALS, TICK_FIELDS
 
 __all__ = [
     "LEVELS",
@@ -86,28 +86,8 @@ RUN_INFO_FIELDS: tuple[tuple[str, int], ...] = (
 )
 """``hoexp.RunInfo`` fields as (name, protobuf type), field numbers 1..13 in this order."""
 
-TICK_UNITS: dict[str, str] = {
-    "k": "1",
-    "t": "s",
-    "in_window": "bool",
-    "f_t": "deg",
-    "f_d": "deg",
-    "f_d_input": "deg",
-    "e": "deg",
-    "x": "deg",
-    "x_dot": "deg/s",
-    "stick": "deg",
-    "u": "deg",
-    "setpoint_yaw": "deg",
-    "setpoint_rate": "deg/s",
-    "setpoint_acc": "deg/s^2",
-    "platform_yaw": "deg",
-    "platform_rate": "deg/s",
-    "platform_acc": "deg/s^2",
-    "tick_lateness": "s",
-    "tick_compute": "s",
-}
-"""Unit of each tick field (from :mod:`hoexp.sample`); written to the ``/tick`` channel metadata."""
+TICK_UNITS: dict[str, str] = {name: sig.unit for name, sig in SIGNALS.items()}
+"""Unit of each tick field (from :data:`hoexp.sim.signals.SIGNALS`); written to the ``/tick`` channel metadata."""
 
 
 def tick_field_type(name: str) -> int:
@@ -253,7 +233,7 @@ def iso_utc(time_ns: int) -> str:
         For example ``"2025-01-31T12:00:00.123456+00:00"``.
     """
     seconds, rest = divmod(time_ns, 1_000_000_000)
-    stamp = _dt.datetime.fromtimestamp(seconds, tz=_dt.timezone.utc)
+    stamp = _dt.datetime.fromtimestamp(seconds, tz=_dt.UTC)
     return stamp.replace(microsecond=rest // 1000).isoformat()
 
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 import queue
 import threading
 
-from .writer import RunWriter
+from hoexp.recording.writer import RunWriter
 
 _CLOSE = object()
 

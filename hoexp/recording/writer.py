@@ -50,7 +50,7 @@ from hoexp.recording.schema import (
     file_descriptor_set,
     metadata_str,
 )
-from hoexp.sample import TICK_FIELDS, TickSample
+from hoexp.sim.signals import TICK_FIELDS, TickSample
 
 __all__ = ["RunWriter"]
 
@@ -144,8 +144,7 @@ class RunWriter:
             self.path.parent.mkdir(parents=True, exist_ok=True)
         except OSError as err:
             raise RecordingError(
-                f"cannot create the folder {self.path.parent} for recording {self.path}: "
-                f"{err.strerror or err}"
+                f"cannot create the folder {self.path.parent} for recording {self.path}: {err.strerror or err}"
             ) from None
         try:
             return open(self.path, "xb")
@@ -155,9 +154,7 @@ class RunWriter:
                 f"(choose another run id or move the old file)"
             ) from None
         except OSError as err:
-            raise RecordingError(
-                f"cannot create recording {self.path}: {err.strerror or err}"
-            ) from None
+            raise RecordingError(f"cannot create recording {self.path}: {err.strerror or err}") from None
 
     def _start(self, info: Mapping[str, Any], run_info: dict[str, Any]) -> None:
         w = self._writer

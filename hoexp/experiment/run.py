@@ -1,0 +1,227 @@
+"""One run: build the world for a condition, drive it with a clock, record it to MCAP.
+
+:func:`execute_run` is shared by the headless session (fast clock), the real-time station
+and tests. It writes the ``run_start`` and ``run_end`` events; the run's RMS tracking error
+over the measurement window (the participant's feedback) is in the ``run_end`` event.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import re
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from hoexp import __version__
+from hoexp.plan import Plan
+from hoexp.recording import RunWriter
+from hoexp.recording.threaded import ThreadedWriter
+from hoexp.sim.clock import FastClock, StopRun, run_ticks, warm_up
+from hoexp.sim.signals import TickSample
+from hoexp.sim.tick import TrackingLoop
+
+RUN_KINDS = ("training", "measurement")
+RUN_ID = re.compile(r"^(training|measurement)-(\d{2,})(?:-a(\d+))?$")
+"""A run id: its slot (kind and 1-based index) and, from the second attempt on, ``-a<attempt>``."""
+
+
+def run_id(kind: str, index: int, attempt: int = 1) -> str:
+    """``training-03``, ``measurement-02-a2``: the file stem of one attempt at one slot."""
+    base = f"{kind}-{index:02d}"
+    return base if attempt == 1 else f"{base}-a{attempt}"
+
+
+def parse_run_id(text: str) -> tuple[str, int, int] | None:
+    """(kind, index, attempt) of a run id, or None if `text` is not one."""
+    m = RUN_ID.match(text)
+    return (m.group(1), int(m.group(2)), int(m.group(3) or 1)) if m else None
+
+
+FROZEN_STICK_S = 10.0
+"""A stick value repeated exactly for longer than this (s) flags the run: a frozen device."""
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """Everything that identifies one run of a session."""
+
+    plan: Plan
+    plan_yaml: str
+    plan_sha256: str
+    subject: str
+    condition: str
+    kind: str
+    """'training' or 'measurement'."""
+    index: int
+    """1-based index among the condition's runs of this kind."""
+    attempt: int = 1
+    """1 for the first attempt at this slot; later attempts follow an interrupted or invalid one."""
+    clock: str = "fast"
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def run_id(self) -> str:
+        return run_id(self.kind, self.index, self.attempt)
+
+    @property
+    def seed(self) -> int:
+        """Seed derived from plan seed, subject, condition, kind and index (not the attempt:
+        a repeated run of the simulated pilot reproduces the one it replaces)."""
+        key = f"{self.plan.name}/{self.subject}/{self.condition}/{self.kind}/{self.index}"
+        digest = int.from_bytes(hashlib.sha256(key.encode()).digest()[:8], "little")
+        return (digest ^ self.plan.seed) % (2**63)
+
+    def info(self) -> dict:
+        return dict(
+            plan_name=self.plan.name,
+            plan_sha256=self.plan_sha256,
+            plan_yaml=self.plan_yaml,
+            subject=self.subject,
+            condition=self.condition,
+            run_id=self.run_id,
+            run_kind=self.kind,
+            run_index=self.index,
+            seed=self.seed,
+            software_version=__version__,
+            clock=self.clock,
+            extra_json={
+                "attempt": self.attempt,
+                "condition": self.plan.conditions[self.condition].model_dump(),
+                **self.extra,
+            },
+        )
+
+
+@dataclass(frozen=True)
+class RunResult:
+    path: Path
+    run_id: str
+    rms_e_deg: float
+    """RMS tracking error over the measurement window, deg (nan if the window was not reached)."""
+    ticks: int
+    status: str
+    """'completed', 'aborted' or 'invalid'."""
+    reason: str = ""
+
+
+class _RecordingSink:
+    """Turns the batch-of-one samples into scalars, writes them, accumulates e^2 in the window."""
+
+    def __init__(self, writer: RunWriter, on_tick=None, period_s: float = float("inf")):
+        self.writer = writer
+        self.on_tick = on_tick
+        self.period_s = period_s
+        self.overruns = 0
+        self.sum_e2 = 0.0
+        self.n_window = 0
+        self.ticks = 0
+
+    def __call__(self, sample: TickSample) -> None:
+        ndarray = np.ndarray
+        s = TickSample._make([v.item(0) if type(v) is ndarray else v for v in sample])
+        self.writer.write_tick(s)
+        self.ticks += 1
+        if s.tick_lateness > self.period_s:  # the tick started after its successor's deadline
+            self.overruns += 1
+            self.writer.write_event(s.t, "overrun", level="WARNING", k=s.k, lateness_ms=s.tick_lateness * 1e3)
+        if s.in_window:
+            self.sum_e2 += s.e * s.e
+            self.n_window += 1
+        if self.on_tick is not None:
+            self.on_tick(s)
+
+    @property
+    def rms_e(self) -> float:
+        return math.sqrt(self.sum_e2 / self.n_window) if self.n_window else float("nan")
+
+
+def execute_run(
+    spec: RunSpec, path: Path, source, platform, *, clock=None, on_tick=None, flush_interval_s: float = 1.0
+) -> RunResult:
+    """Run and record one run to `path` (never overwritten).
+
+    Parameters
+    ----------
+    spec : RunSpec
+        What is run.
+    path : Path
+        The MCAP file to create.
+    source : StickSource
+        Who acts (simulated pilot, joystick, ...).
+    platform : object with ``step(setpoint) -> state``
+        In-process :class:`~hoexp.platform.PlatformModel` or a link to the platform process.
+    clock : FastClock or real-time clock
+        Defaults to the fast clock.
+    on_tick : callable, optional
+        Called with each scalar :class:`TickSample` (live views); may raise
+        :class:`~hoexp.clock.StopRun` to end the run early (recorded as invalid).
+    """
+    clock = clock or FastClock()
+    loop = TrackingLoop(spec.plan, spec.condition)
+    realtime = not isinstance(clock, FastClock)
+    if realtime:
+        warm_up(loop, source, platform)
+    source.reset(spec.seed)
+    platform.reset(monitor=spec.plan.conditions[spec.condition].has_motion)  # watch it only when it moves
+    status, reason = "completed", ""
+    raw = RunWriter(path, spec.info(), tick_rate_hz=spec.plan.timing.tick_rate_hz, flush_interval_s=flush_interval_s)
+    # Real time: encoding and writing go to a thread, and the GIL is handed over often.
+    writer = ThreadedWriter(raw) if realtime else raw
+    switch = sys.getswitchinterval()
+    if realtime:
+        sys.setswitchinterval(0.0005)
+    try:
+        writer.write_event(
+            0.0,
+            "run_start",
+            subject=spec.subject,
+            condition=spec.condition,
+            run_kind=spec.kind,
+            index=spec.index,
+            attempt=spec.attempt,
+            seed=spec.seed,
+            clock=getattr(clock, "name", ""),
+        )
+        sink = _RecordingSink(writer, on_tick, period_s=getattr(clock, "period_s", float("inf")))
+        try:
+            run_ticks(loop, source, platform, clock, sink)
+        except StopRun as stop:
+            status, reason = "invalid", stop.reason
+            writer.write_event(sink.ticks * loop.dt_s, "fault", level="ERROR", reason=stop.reason)
+        except KeyboardInterrupt:
+            status, reason = "aborted", "interrupted by the operator (Ctrl-C)"
+            writer.write_event(sink.ticks * loop.dt_s, "fault", level="WARNING", reason=reason)
+            _end(writer, sink, loop, status, reason, clock)
+            raise
+        if loop.nonfinite_stick_ticks:
+            status = "invalid"
+            reason = f"{loop.nonfinite_stick_ticks} ticks had a non-finite stick value (replaced by 0)"
+            writer.write_event(sink.ticks * loop.dt_s, "fault", level="ERROR", reason=reason)
+        frozen_s = loop.longest_frozen_stick_ticks * loop.dt_s
+        if frozen_s > FROZEN_STICK_S and status == "completed":
+            status = "invalid"
+            reason = f"the stick value did not change for {frozen_s:.1f} s (a frozen input device?)"
+            writer.write_event(sink.ticks * loop.dt_s, "fault", level="ERROR", reason=reason)
+        _end(writer, sink, loop, status, reason, clock)
+    finally:
+        sys.setswitchinterval(switch)
+        writer.close()
+    return RunResult(Path(path), spec.run_id, sink.rms_e, sink.ticks, status, reason)
+
+
+def _end(writer, sink, loop, status, reason, clock) -> None:
+    writer.write_event(
+        sink.ticks * loop.dt_s,
+        "run_end",
+        status=status,
+        reason=reason,
+        ticks=sink.ticks,
+        window_ticks=sink.n_window,
+        rms_e_deg=sink.rms_e,
+        overruns=sink.overruns,
+        scheduling=getattr(clock, "scheduling", ""),
+    )

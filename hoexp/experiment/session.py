@@ -1,0 +1,339 @@
+"""A subject's session: Latin-square order, training until consistent, measurement runs.
+
+The session is resumable by construction: every run is a file, named by its slot
+(``training-03``, ``measurement-02``) and attempt (``-a2`` for the second attempt), and a
+slot is done when one of its files is a completed run. Starting the same session again
+skips what is done, recovers the file of a run that was killed (into
+``<run-id>.recovered.mcap``, the original kept), and goes on with the next attempt at that
+slot. Nothing recorded is ever overwritten.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from hoexp.errors import HoexpError, RecordingError
+from hoexp.experiment.run import RunResult, RunSpec, execute_run, parse_run_id, run_id
+from hoexp.plan import Plan, Training
+from hoexp.plan.names import check_name
+from hoexp.recording import read_run, recover
+from hoexp.recording.paths import check_recordings_folder, run_folder
+
+
+def is_consistent(rms: list[float], rule: Training) -> bool:
+    """Training rule: the last `consistency_runs` RMS errors within `max_relative_spread`."""
+    k = rule.consistency_runs
+    if len(rms) < max(rule.min_runs, k):
+        return False
+    last = rms[-k:]
+    mean = sum(last) / k
+    return mean > 0 and (max(last) - min(last)) / mean <= rule.max_relative_spread
+
+
+def training_done(rms: list[float], rule: Training) -> tuple[bool, str]:
+    """Whether training of a condition is over, and why (recorded with the decision)."""
+    if len(rms) >= rule.max_runs:
+        return True, f"maximum of {rule.max_runs} training runs reached"
+    if is_consistent(rms, rule):
+        k = rule.consistency_runs
+        return True, (
+            f"consistent: last {k} RMS errors within {rule.max_relative_spread:.0%} "
+            f"({', '.join(f'{r:.3f}' for r in rms[-k:])} deg)"
+        )
+    return False, "not yet consistent"
+
+
+@dataclass
+class SlotState:
+    kind: str
+    index: int
+    attempts: list[Path] = field(default_factory=list)
+    result: RunResult | None = None
+    """The completed run of this slot (its latest completed attempt), if any."""
+
+
+_STATUS_CACHE: dict[tuple, tuple] = {}
+
+
+def _file_status(path: Path):
+    """(run, run_end event) of a recording, cached by path, size and mtime."""
+    st = path.stat()
+    key = (str(path), st.st_size, st.st_mtime_ns)
+    if key not in _STATUS_CACHE:
+        run = read_run(path)
+        end = run.end_event
+        _STATUS_CACHE[key] = (run.recovered, run.complete, run.metadata.get("run_id", path.stem), end)
+    return _STATUS_CACHE[key]
+
+
+def scan_condition(folder: Path, log=None) -> dict[tuple[str, int], SlotState]:
+    """Existing runs in a condition folder, by slot; recovers killed files on the way."""
+    slots: dict[tuple[str, int], SlotState] = {}
+    if not folder.is_dir():
+        return slots
+    attempts = []
+    for path in folder.iterdir():
+        parsed = parse_run_id(path.name[:-5]) if path.name.endswith(".mcap") else None
+        if parsed:
+            attempts.append((*parsed, path))
+    for kind, index, _attempt, path in sorted(attempts):
+        slot = slots.setdefault((kind, index), SlotState(kind, index))
+        slot.attempts.append(path)
+        try:
+            recovered, complete, run_id, end = _file_status(path)
+        except RecordingError as exc:
+            if log:
+                log(f"  ! {path.name}: unreadable ({exc}); kept, slot will be repeated")
+            continue
+        if recovered:
+            dst = path.with_name(path.stem + ".recovered.mcap")
+            if not dst.exists():
+                report = recover(path, dst)
+                if log:
+                    log(f"  ! {path.name} was interrupted; recovered to {dst.name} ({report})")
+            continue
+        if end and end.get("status") == "completed" and complete:
+            slot.result = RunResult(
+                path, run_id, float(end.get("rms_e_deg", math.nan)), int(end.get("ticks", 0)), "completed"
+            )
+    return slots
+
+
+@dataclass(frozen=True)
+class NextRun:
+    """The next run of a session, as decided from what is recorded."""
+
+    condition: str
+    kind: str
+    index: int
+    attempt: int
+    why: str
+
+    @property
+    def run_id(self) -> str:
+        return run_id(self.kind, self.index, self.attempt)
+
+
+@dataclass
+class ConditionProgress:
+    condition: str
+    training_rms: list[float]
+    measurement_rms: list[float]
+    training_done: bool
+    decision: str
+
+
+def session_progress(
+    plan: Plan, subject: str, recordings: Path, log=None
+) -> tuple[list[ConditionProgress], NextRun | None]:
+    """Progress of every condition in the subject's order and the next run (None: all done).
+
+    Everything is decided from the files: a session can be resumed, driven run by run by the
+    operator console, or run straight through, with the same result.
+    """
+    rule = plan.training
+    progress, nxt = [], None
+    for condition in plan.condition_order(subject):
+        slots = scan_condition(run_folder(recordings, plan.name, subject, condition), log)
+        rms: list[float] = []
+        done, why = (True, "no training in this plan") if rule.max_runs == 0 else training_done(rms, rule)
+        while not done:
+            slot = slots.get(("training", len(rms) + 1))
+            if slot is None or slot.result is None:
+                break
+            rms.append(slot.result.rms_e_deg)
+            done, why = training_done(rms, rule)
+        meas = []
+        for index in range(1, rule.measurement_runs + 1):
+            slot = slots.get(("measurement", index))
+            if not done or slot is None or slot.result is None:
+                break
+            meas.append(slot.result.rms_e_deg)
+        progress.append(ConditionProgress(condition, rms, meas, done, why))
+        if nxt is None:
+            if not done:
+                slot = slots.get(("training", len(rms) + 1))
+                nxt = NextRun(
+                    condition,
+                    "training",
+                    len(rms) + 1,
+                    len(slot.attempts) + 1 if slot else 1,
+                    f"training run {len(rms) + 1} (at most {rule.max_runs}): {why}",
+                )
+            elif len(meas) < rule.measurement_runs:
+                slot = slots.get(("measurement", len(meas) + 1))
+                nxt = NextRun(
+                    condition,
+                    "measurement",
+                    len(meas) + 1,
+                    len(slot.attempts) + 1 if slot else 1,
+                    f"measurement run {len(meas) + 1} of {rule.measurement_runs} (training: {why})",
+                )
+    return progress, nxt
+
+
+class Session:
+    """Runs (or resumes) one subject's whole session of a plan.
+
+    Parameters
+    ----------
+    plan, plan_yaml, plan_sha256
+        The validated plan and the exact text it was loaded from.
+    subject : str
+        Subject id from ``plan.design.subjects``.
+    recordings : Path
+        Root folder; runs go to ``<recordings>/<plan>/<subject>/<condition>/<run-id>.mcap``.
+    make_source : callable(condition) -> StickSource
+        Who acts in each condition.
+    make_platform : callable(condition) -> platform
+        In-process model or platform link.
+    make_clock : callable() -> clock
+    on_run_closed : callable(RunResult, RunSpec), optional
+        Called after each file is closed (for example to announce it on zenoh).
+    make_live : callable(RunSpec) -> on_tick sink with ``close()``, optional
+        A live view per run (e.g. :class:`hoexp.replay_live.RerunLiveSink`).
+    log : callable(str)
+        Where progress lines go (printed by the CLI).
+    """
+
+    def __init__(
+        self,
+        plan: Plan,
+        plan_yaml: str,
+        plan_sha256: str,
+        subject: str,
+        recordings: Path,
+        *,
+        make_source,
+        make_platform,
+        make_clock,
+        clock_name: str = "fast",
+        on_run_closed=None,
+        log=print,
+        extra: dict | None = None,
+        make_live=None,
+    ):
+        check_name("subject id", subject)
+        self.order = plan.condition_order(subject)
+        self.plan, self.plan_yaml, self.plan_sha256 = plan, plan_yaml, plan_sha256
+        self.subject = subject
+        self.recordings = Path(recordings)
+        self.make_source, self.make_platform, self.make_clock = make_source, make_platform, make_clock
+        self.clock_name = clock_name
+        self.on_run_closed = on_run_closed
+        self.make_live = make_live
+        self.log = log
+        self.extra = extra or {}
+        self.session_dir = run_folder(self.recordings, plan.name, subject, self.order[0]).parent
+
+    # -- bookkeeping --------------------------------------------------------------------
+    def _journal(self, event: str, **details) -> None:
+        self.session_dir.mkdir(parents=True, exist_ok=True)
+        entry = {"time": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "event": event, **details}
+        with open(self.session_dir / "session.log.jsonl", "a", encoding="utf-8") as fh:
+            fh.write(json.dumps(entry, sort_keys=True) + "\n")
+
+    def _spec(self, condition: str, kind: str, index: int, attempt: int) -> RunSpec:
+        return RunSpec(
+            self.plan,
+            self.plan_yaml,
+            self.plan_sha256,
+            self.subject,
+            condition,
+            kind,
+            index,
+            attempt,
+            clock=self.clock_name,
+            extra=self.extra,
+        )
+
+    def execute(self, nxt: NextRun) -> RunResult:
+        """Record one run (the one `session_progress` chose, or a repeat the operator asked for)."""
+        check_recordings_folder(self.recordings)
+        spec = self._spec(nxt.condition, nxt.kind, nxt.index, nxt.attempt)
+        path = run_folder(self.recordings, self.plan.name, self.subject, nxt.condition) / f"{spec.run_id}.mcap"
+        self._journal("run_start", condition=nxt.condition, run_id=spec.run_id, path=str(path), why=nxt.why)
+        live = self.make_live(spec) if self.make_live else None
+        try:
+            result = execute_run(
+                spec,
+                path,
+                self.make_source(nxt.condition),
+                self.make_platform(nxt.condition),
+                clock=self.make_clock(),
+                on_tick=live,
+            )
+        finally:
+            if live is not None:
+                live.close()
+        self._journal(
+            "run_end",
+            condition=nxt.condition,
+            run_id=spec.run_id,
+            status=result.status,
+            reason=result.reason,
+            rms_e_deg=result.rms_e_deg,
+        )
+        if self.on_run_closed is not None:
+            self.on_run_closed(result, spec)
+        note = "" if result.status == "completed" else f"  [{result.status}: {result.reason}]"
+        self.log(f"  {nxt.condition} {spec.run_id:<16} RMS e = {result.rms_e_deg:6.3f} deg{note}")
+        return result
+
+    def progress(self):
+        return session_progress(self.plan, self.subject, self.recordings, self.log)
+
+    def run(self) -> list[ConditionProgress]:
+        """Run (or resume) every remaining run in the subject's order; return the progress."""
+        check_recordings_folder(self.recordings)
+        self.log(f"session {self.plan.name} subject {self.subject}: order {' '.join(self.order)}")
+        self._journal("session_start", order=self.order, clock=self.clock_name)
+        decided: set[str] = set()
+        for p in self.progress()[0]:
+            done = [f"training-{i:02d}" for i in range(1, len(p.training_rms) + 1)] + [
+                f"measurement-{i:02d}" for i in range(1, len(p.measurement_rms) + 1)
+            ]
+            if done:
+                self.log(f"  {p.condition} recorded earlier: {', '.join(done)}")
+        while True:
+            progress, nxt = self.progress()
+            for p in progress:  # journal each condition's training decision once
+                if p.training_done and p.condition not in decided:
+                    decided.add(p.condition)
+                    self._journal(
+                        "training_decision",
+                        condition=p.condition,
+                        runs=len(p.training_rms),
+                        reason=p.decision,
+                        rms_e_deg=p.training_rms,
+                    )
+            if nxt is None:
+                break
+            for p in progress:
+                if p.condition == nxt.condition and nxt.kind == "measurement" and nxt.index == 1 and nxt.attempt == 1:
+                    self.log(f"  {p.condition} training done after {len(p.training_rms)} run(s): {p.decision}")
+            result = self.execute(nxt)
+            if result.status != "completed" and nxt.attempt >= 3:
+                raise HoexpError(
+                    f"{nxt.condition} {run_id(nxt.kind, nxt.index, 1)}: three attempts failed "
+                    f"(last: {result.reason}); stopping the session"
+                )
+        self._journal("session_end")
+        return progress
+
+    def summary(self) -> str:
+        """A table per condition: training runs, last training RMS, mean measurement RMS."""
+        progress, _ = self.progress()
+        lines = [f"{'condition':<10}{'training':>9}{'last train RMS':>16}{'measurement':>13}{'mean RMS e':>12}  folder"]
+        for p in progress:
+            last = f"{p.training_rms[-1]:.3f}" if p.training_rms else "-"
+            mean = f"{sum(p.measurement_rms) / len(p.measurement_rms):.3f}" if p.measurement_rms else "-"
+            folder = run_folder(self.recordings, self.plan.name, self.subject, p.condition)
+            lines.append(
+                f"{p.condition:<10}{len(p.training_rms):>9}{last:>16}{len(p.measurement_rms):>13}{mean:>12}  {folder}"
+            )
+        return "\n".join(lines)

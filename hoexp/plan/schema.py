@@ -1,0 +1,338 @@
+"""Experiment plans: the pydantic schema and the YAML loader.
+
+A plan holds every number of an experiment: the conditions (paper Table 1), the forcing
+functions (Table 2), the run timing, the controlled element, the subjects' condition orders
+(Table 3), the training rule and the simulated pilot (Table 4). The shipped plan
+``experiment_plans/roggenkamper2016_yaw.yaml`` is the one source of truth for the paper's
+tables; code never repeats them.
+
+:func:`load_plan` (in :mod:`hoexp.plan_loader`, re-exported here) turns any problem into one :class:`hoexp.errors.PlanError` whose message
+names the file, the field, the bad value and what is allowed.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Annotated, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from hoexp.errors import PlanError
+from hoexp.plan.design import latin_square_problems, williams_design
+from hoexp.plan.names import SAFE_NAME
+
+"""Names that become folder names (plan, subject, condition): no separators, no dots first."""
+
+SafeName = Annotated[str, Field(pattern=SAFE_NAME.pattern)]
+PositiveFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
+NonNegFloat = Annotated[float, Field(ge=0, allow_inf_nan=False)]
+FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class Motion(_Strict):
+    """Washout motion filter H_mf(s) = gain * s / (s + break_frequency_rad_s) (paper Eq. 10).
+
+    ``gain = 0`` means no motion; ``break_frequency_rad_s = 0`` means one-to-one motion.
+    """
+
+    gain: NonNegFloat = 0.0
+    break_frequency_rad_s: NonNegFloat | None = None
+
+    @model_validator(mode="after")
+    def _needs_break_frequency(self) -> Motion:
+        if self.gain > 0 and self.break_frequency_rad_s is None:
+            raise ValueError("break_frequency_rad_s is required when gain > 0 (0 means one-to-one motion)")
+        return self
+
+    @property
+    def omega_mf_rad_s(self) -> float:
+        return self.break_frequency_rad_s or 0.0
+
+
+class Condition(_Strict):
+    """One experimental condition (paper Table 1)."""
+
+    display: Literal["compensatory", "pursuit"]
+    motion: Motion = Motion()
+    description: str = ""
+
+    @property
+    def has_motion(self) -> bool:
+        """True if the platform moves in this condition (washout gain K_mf > 0)."""
+        return self.motion.gain > 0
+
+
+class Sinusoid(_Strict):
+    """One sinusoid A sin(omega t + phi) with omega = n * 2 pi / T_m (paper Eq. 11, Table 2)."""
+
+    n: Annotated[int, Field(ge=1, strict=True)]
+    amplitude_deg: PositiveFloat
+    phase_rad: FiniteFloat
+    omega_rad_s: PositiveFloat | None = None
+    """Optional, as tabulated; checked against n * 2 pi / T_m."""
+
+
+class Forcing(_Strict):
+    """The target f_t and disturbance f_d multisines; f_d is given as its effect on the output x."""
+
+    target: Annotated[list[Sinusoid], Field(min_length=1)]
+    disturbance: Annotated[list[Sinusoid], Field(min_length=1)]
+
+
+class Timing(_Strict):
+    """Run timing. The forcing-function base period is the measurement window."""
+
+    tick_rate_hz: PositiveFloat = 100.0
+    measurement_window_s: PositiveFloat = 81.92
+    run_in_s: NonNegFloat = 8.0
+    fade_in_s: NonNegFloat = 0.0
+    fade_out_s: NonNegFloat = 0.0
+
+    @model_validator(mode="after")
+    def _whole_ticks(self) -> Timing:
+        for name in ("measurement_window_s", "run_in_s", "fade_out_s"):
+            ticks = getattr(self, name) * self.tick_rate_hz
+            if abs(ticks - round(ticks)) > 1e-6:
+                raise ValueError(
+                    f"{name} = {getattr(self, name)} is not a whole number of ticks at {self.tick_rate_hz} Hz"
+                )
+        if self.fade_in_s > self.run_in_s:
+            raise ValueError(
+                f"fade_in_s = {self.fade_in_s} must not exceed run_in_s = {self.run_in_s} "
+                "(the measurement window needs the full forcing functions)"
+            )
+        return self
+
+    @property
+    def dt_s(self) -> float:
+        return 1.0 / self.tick_rate_hz
+
+    @property
+    def n_run_in(self) -> int:
+        return round(self.run_in_s * self.tick_rate_hz)
+
+    @property
+    def n_window(self) -> int:
+        return round(self.measurement_window_s * self.tick_rate_hz)
+
+    @property
+    def n_fade_out(self) -> int:
+        return round(self.fade_out_s * self.tick_rate_hz)
+
+    @property
+    def n_ticks(self) -> int:
+        """Ticks in one run: run-in, measurement window, fade-out."""
+        return self.n_run_in + self.n_window + self.n_fade_out
+
+    @property
+    def omega_m_rad_s(self) -> float:
+        """Base frequency omega_m = 2 pi / T_m of the forcing functions."""
+        return 2.0 * math.pi / self.measurement_window_s
+
+
+class ControlledElement(_Strict):
+    """Hc(s) = gain_kc / s^2 (paper Eq. 9). The paper gives no Kc; 10 keeps all Table 4 loops stable."""
+
+    gain_kc: PositiveFloat = 10.0
+
+
+class Stick(_Strict):
+    """Sidestick: deflection limit and the gain from deflection (deg) to u (deg)."""
+
+    limit_deg: PositiveFloat = 15.0
+    gain: PositiveFloat = 1.0
+    dead_zone_deg: NonNegFloat = 0.0
+
+
+class Actuator(_Strict):
+    """Optional second-order actuator dynamics omega^2 / (s^2 + 2 zeta omega s + omega^2)."""
+
+    omega_rad_s: PositiveFloat
+    zeta: PositiveFloat
+
+
+class Platform(_Strict):
+    """The motion platform: a pure delay (SIMONA: 30 ms), optional actuator dynamics and limits."""
+
+    delay_s: NonNegFloat = 0.030
+    actuator: Actuator | None = None
+    yaw_limit_deg: PositiveFloat | None = None
+    rate_limit_deg_s: PositiveFloat | None = None
+    acc_limit_deg_s2: PositiveFloat | None = None
+    silence_timeout_s: PositiveFloat = 0.100
+
+
+class Design(_Strict):
+    """Subjects and their condition orders. Without ``latin_square`` a Williams design is used."""
+
+    subjects: Annotated[list[SafeName], Field(min_length=1)]
+    latin_square: list[list[str]] | None = None
+
+
+class Training(_Strict):
+    """Training until consistent: the RMS error of the last `consistency_runs` training runs
+    lies within `max_relative_spread` of their mean ((max - min) / mean), after at least
+    `min_runs` and at most `max_runs` runs; then `measurement_runs` measurement runs."""
+
+    min_runs: Annotated[int, Field(ge=0, strict=True)] = 2
+    max_runs: Annotated[int, Field(ge=0, strict=True)] = 8
+    consistency_runs: Annotated[int, Field(ge=1, strict=True)] = 3
+    max_relative_spread: PositiveFloat = 0.10
+    measurement_runs: Annotated[int, Field(ge=1, strict=True)] = 5
+
+    @model_validator(mode="after")
+    def _ordered(self) -> Training:
+        if self.max_runs < self.min_runs:
+            raise ValueError(f"max_runs = {self.max_runs} must be >= min_runs = {self.min_runs}")
+        return self
+
+
+class PilotParameters(_Strict):
+    """McRuer precision-model parameters of one condition (paper Eqs. 12-14, Table 4)."""
+
+    k_pe: PositiveFloat
+    t_lead_s: NonNegFloat
+    tau_e_s: NonNegFloat
+    omega_nm_rad_s: PositiveFloat
+    zeta_nm: PositiveFloat
+    k_px: NonNegFloat = 0.0
+    tau_x_s: NonNegFloat = 0.0
+
+
+class Remnant(_Strict):
+    """Remnant filter H_n (paper Eq. 15) and the noise intensity F_n = var(n) / var(u)."""
+
+    omega_n_rad_s: PositiveFloat = 12.7
+    zeta_n: PositiveFloat = 0.26
+    f_n: Annotated[float, Field(ge=0, lt=1, allow_inf_nan=False)] = 0.15
+
+
+class SimulatedPilot(_Strict):
+    remnant: Remnant = Remnant()
+    parameters: dict[str, PilotParameters]
+
+
+class Range(_Strict):
+    """An inclusive integer range [low, high]."""
+
+    low: Annotated[int, Field(ge=0, strict=True)]
+    high: Annotated[int, Field(ge=0, strict=True)]
+
+    @model_validator(mode="before")
+    @classmethod
+    def _from_pair(cls, value):
+        if isinstance(value, (list, tuple)) and len(value) == 2:
+            return {"low": value[0], "high": value[1]}
+        return value
+
+    @model_validator(mode="after")
+    def _ordered(self) -> Range:
+        if self.high < self.low:
+            raise ValueError(f"high = {self.high} must be >= low = {self.low}")
+        return self
+
+
+class AnalysisGrid(_Strict):
+    """ARX order grid (paper Fig. 4): inclusive ranges of each order."""
+
+    n_a: Range = Range(low=1, high=7)
+    n_be: Range = Range(low=1, high=8)
+    n_ke: Range = Range(low=0, high=12)
+    n_bx: Range = Range(low=0, high=5)
+    n_kx: Range = Range(low=0, high=9)
+
+
+class Analysis(_Strict):
+    resample_hz: PositiveFloat = 25.0
+    grid: AnalysisGrid = AnalysisGrid()
+    c_values: Annotated[list[PositiveFloat], Field(min_length=1)] = [1.0, 3.0, 5.0, 10.0, 20.0, 30.0, 50.0]
+    """The penalties c at which reports tabulate the selected model (the full sweep is always kept)."""
+    report_c: PositiveFloat = 5.0
+    """The c at which one-line summaries (``hoexp demo``) state the selected model; the paper's
+    optimal range is 3 < c < 10."""
+
+
+class DisplaySettings(_Strict):
+    """Primary flight display scale: the error/target/output indicators span +-full_scale_deg."""
+
+    full_scale_deg: PositiveFloat = 10.0
+
+
+class Plan(_Strict):
+    """A whole experiment plan."""
+
+    name: SafeName
+    description: str = ""
+    seed: Annotated[int, Field(ge=0, strict=True)] = 0
+    conditions: dict[SafeName, Condition]
+    forcing: Forcing
+    timing: Timing = Timing()
+    controlled_element: ControlledElement = ControlledElement()
+    stick: Stick = Stick()
+    platform: Platform = Platform()
+    design: Design
+    training: Training = Training()
+    simulated_pilot: SimulatedPilot | None = None
+    analysis: Analysis = Analysis()
+    display: DisplaySettings = DisplaySettings()
+
+    @model_validator(mode="after")
+    def _consistent(self) -> Plan:
+        if not self.conditions:
+            raise ValueError("conditions: at least one condition is needed")
+        _check_forcing(self.forcing, self.timing)
+        if self.design.latin_square is not None:
+            problems = latin_square_problems(self.design.latin_square, list(self.conditions))
+            if problems:
+                raise ValueError(
+                    "design.latin_square is not a Latin square over the conditions "
+                    f"{list(self.conditions)}: " + "; ".join(problems)
+                )
+        if len(set(self.design.subjects)) != len(self.design.subjects):
+            raise ValueError("design.subjects lists a subject more than once")
+        if self.simulated_pilot is not None:
+            missing = [c for c in self.conditions if c not in self.simulated_pilot.parameters]
+            if missing:
+                raise ValueError(f"simulated_pilot.parameters has no entry for condition(s) {missing}")
+        return self
+
+    # -- derived views -------------------------------------------------------------------
+    def condition_order(self, subject: str) -> list[str]:
+        """The subject's condition order: its row of the Latin square (or Williams design)."""
+        if subject not in self.design.subjects:
+            raise PlanError(
+                f"plan {self.name!r}: subject {subject!r} is not in design.subjects "
+                f"(allowed: {', '.join(self.design.subjects)})"
+            )
+        rows = self.design.latin_square or williams_design(list(self.conditions))
+        return list(rows[self.design.subjects.index(subject) % len(rows)])
+
+
+def _check_forcing(forcing: Forcing, timing: Timing) -> None:
+    nyquist = math.pi * timing.tick_rate_hz
+    for name, sines in (("target", forcing.target), ("disturbance", forcing.disturbance)):
+        ns = [s.n for s in sines]
+        if len(set(ns)) != len(ns):
+            raise ValueError(f"forcing.{name}: integer multiple n repeated: {sorted(n for n in ns if ns.count(n) > 1)}")
+        for i, s in enumerate(sines):
+            omega = s.n * timing.omega_m_rad_s
+            if omega >= nyquist:
+                raise ValueError(
+                    f"forcing.{name}[{i}].n = {s.n}: omega = {omega:.3f} rad/s is not below the "
+                    f"Nyquist frequency {nyquist:.1f} rad/s of the {timing.tick_rate_hz} Hz tick"
+                )
+            if s.omega_rad_s is not None and abs(s.omega_rad_s - omega) > 1e-3 + 5e-4:
+                raise ValueError(
+                    f"forcing.{name}[{i}].omega_rad_s = {s.omega_rad_s} is not n * 2 pi / T_m = "
+                    f"{s.n} * 2 pi / {timing.measurement_window_s} = {omega:.4f} rad/s"
+                )
+    shared = sorted({s.n for s in forcing.target} & {s.n for s in forcing.disturbance})
+    if shared:
+        raise ValueError(
+            f"forcing: target and disturbance share the integer multiple(s) n = {shared}; "
+            "each frequency may belong to one forcing function only"
+        )

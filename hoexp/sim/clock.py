@@ -1,0 +1,120 @@
+"""Clocks that drive the per-tick unit: as fast as possible, or in real time.
+
+:func:`run_ticks` is the one driver loop: observe, let the stick source act, step the
+world, exchange the motion setpoint with the platform, hand the sample to a sink. The clock
+decides only *when* each tick starts, and measures how late it started.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from typing import Protocol
+
+import numpy as np
+
+from hoexp.sim.signals import TickSample
+from hoexp.sim.tick import TrackingLoop
+
+
+class PlatformPort(Protocol):
+    """Where the tick meets the motion platform: the in-process :class:`~hoexp.sim.platform.PlatformModel`
+    or the zenoh :class:`~hoexp.station.platform_link.PlatformLink` to the platform process.
+
+    States and setpoints are arrays (batch, 3): yaw deg, rate deg/s, acceleration deg/s².
+    """
+
+    def reset(self, monitor: bool = True) -> None:
+        """Start a run; with `monitor` (a condition with motion) a missing platform is a fault."""
+
+    def step(self, setpoint: np.ndarray) -> np.ndarray:
+        """Take the setpoint of tick k; return the newest reported state (for tick k+1)."""
+
+    def latest_state(self) -> np.ndarray:
+        """The newest reported state, handed to the tick at the start of each tick."""
+
+    @property
+    def last_sent(self) -> np.ndarray:
+        """What was really sent at the last step (a link may send a ramp to neutral instead)."""
+
+    @property
+    def alive(self) -> bool:
+        """True while the platform is there (the model always is)."""
+
+
+class FastClock:
+    """No waiting: ticks run back to back (CI, demos, Monte Carlo). Lateness is zero."""
+
+    name = "fast"
+    scheduling = "none (fast clock)"
+    overruns = 0
+
+    def start(self) -> None:
+        pass
+
+    def stop(self) -> None:
+        pass
+
+    def wait(self, k: int) -> float:
+        return 0.0
+
+
+class StopRun(Exception):
+    """Raised by a sink or source to end a run early; `reason` is recorded."""
+
+    def __init__(self, reason: str):
+        super().__init__(reason)
+        self.reason = reason
+
+
+def warm_up(loop: TrackingLoop, source, platform, ticks: int = 3) -> None:
+    """Step the run's objects a few ticks off the clock, then reset them.
+
+    The first call of each compiled kernel loads it (tens of ms); doing that before the
+    clock starts keeps the first real-time ticks on schedule.
+    """
+    obs = loop.reset()
+    for _ in range(ticks):
+        loop.step(source.act(obs))
+        obs = loop.observe()
+    loop.reset()
+
+
+def run_ticks(
+    loop: TrackingLoop,
+    source,
+    platform: PlatformPort,
+    clock,
+    sink: Callable[[TickSample], None],
+    n_ticks: int | None = None,
+) -> int:
+    """Drive `loop` for `n_ticks` ticks (default: the whole run); return the ticks done.
+
+    `sink` receives each tick's :class:`TickSample` (arrays of shape (batch,)), with the
+    clock's lateness and the tick's compute time filled in.
+    """
+    loop.reset()
+    n = loop.n_ticks if n_ticks is None else n_ticks
+    clock.start()
+    try:
+        return _ticks(loop, source, platform, clock, sink, n)
+    finally:
+        clock.stop()
+
+
+def _ticks(loop, source, platform: PlatformPort, clock, sink, n) -> int:
+    perf = time.perf_counter
+    for k in range(n):
+        lateness = clock.wait(k)
+        t0 = perf()
+        loop.report_platform(platform.latest_state())  # a link's newest state, arrived between ticks
+        obs = loop.observe()
+        stick = source.act(obs)
+        sample = loop.step(stick)
+        loop.report_platform(platform.step(loop.setpoint))
+        sent = platform.last_sent
+        if sent is not loop.setpoint:  # a link may send something else (a ramp to neutral): record what was sent
+            sample = sample._replace(setpoint_yaw=sent[:, 0], setpoint_rate=sent[:, 1], setpoint_acc=sent[:, 2])
+        compute = perf() - t0
+        sink(sample._replace(tick_lateness=lateness, tick_compute=compute))
+    return n

@@ -1,0 +1,128 @@
+"""The simulated pilot: McRuer precision model with an output response and remnant.
+
+    u = H_pe(s) e - H_px(s) x_p + n                                  (paper Figs. 1a, 2a)
+    H_pe = K_pe (T_L s + 1) e^{-s tau_e} H_nm                         (Eq. 12)
+    H_px = K_px s e^{-s tau_x} H_nm                                   (Eq. 13)
+    H_nm = omega_nm^2 / (s^2 + 2 zeta_nm omega_nm s + omega_nm^2)     (Eq. 14)
+    n    = H_n(s) w,  H_n = K_n omega_n^3 / ((s^2 + 2 zeta_n omega_n s + omega_n^2)(s + omega_n))   (Eq. 15)
+
+x_p is what the pilot perceives of the output: the platform's reported motion (after the
+washout and the platform delay) in motion conditions, the displayed output in pursuit, and
+nothing when K_px = 0. The derivative s x_p is taken from the perceived rate, which the
+platform reports and the display integrates, so no numerical differentiation is needed.
+
+Discretisation: delays exact to the tick with linear interpolation of the fraction; the
+rational parts of H_pe and H_px by first-order hold (their inputs are smooth sampled
+signals); the remnant filter by zero-order hold driven by unit-variance white noise w[k]
+at the tick rate, scaled by K_n (so K_n is specific to that definition of w).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.signal import tf2ss
+
+from hoexp.plan import PilotParameters, Remnant
+from hoexp.sim.lti import DiscreteLTI, FractionalDelay, c2d
+
+
+def _lti(num, den, dt_s: float, method: str, batch: int, input_gain=None) -> DiscreteLTI:
+    a, b, c, d = tf2ss(num, den)
+    return DiscreteLTI(*c2d(a, b, c, d, dt_s, method), batch=batch, input_gain=input_gain)
+
+
+def neuromuscular_den(p: PilotParameters) -> list[float]:
+    return [1.0, 2 * p.zeta_nm * p.omega_nm_rad_s, p.omega_nm_rad_s**2]
+
+
+def remnant_tf(r: Remnant) -> tuple[list[float], list[float]]:
+    """Numerator and denominator of H_n / K_n (paper Eq. 15)."""
+    w, z = r.omega_n_rad_s, r.zeta_n
+    return [w**3], list(np.polymul([1.0, 2 * z * w, w * w], [1.0, w]))
+
+
+@dataclass
+class Perception:
+    """What the pilot perceives at tick k (arrays of shape (batch,))."""
+
+    e: np.ndarray
+    """Displayed error, deg."""
+    x_p_rate: np.ndarray
+    """Rate of the perceived output x_p, deg/s (platform rate, displayed output rate, or 0)."""
+
+
+class SimulatedPilot:
+    """McRuer precision-model pilot stepped at the tick rate, for a batch of realizations.
+
+    Parameters
+    ----------
+    params : PilotParameters
+        Table 4 parameters of the condition.
+    remnant : Remnant
+        Remnant filter settings.
+    dt_s : float
+        Tick period, s.
+    k_n : float or array_like
+        Remnant intensity K_n per realization (0 for a noiseless pilot).
+    batch : int
+        Realizations stepped together.
+    seed : int, numpy.random.SeedSequence or sequence of them
+        Seed of the remnant noise; one seed per realization (a sequence of length `batch`)
+        makes each realization reproducible on its own, whatever batch it is stepped in.
+        A single seed for ``batch > 1`` is spawned into one child seed per realization.
+    """
+
+    def __init__(self, params: PilotParameters, remnant: Remnant, dt_s: float, *, k_n=0.0, batch: int = 1, seed=0):
+        self.params = params
+        self.remnant = remnant
+        self.dt_s = dt_s
+        self.batch = batch
+        self.seed = seed
+        p = params
+        nm = neuromuscular_den(p)
+        wnm2 = p.omega_nm_rad_s**2
+        self.delay_e = FractionalDelay(p.tau_e_s, dt_s, batch)
+        self.error_response = _lti([p.k_pe * p.t_lead_s * wnm2, p.k_pe * wnm2], nm, dt_s, "foh", batch)
+        self.has_output_response = p.k_px > 0
+        self.delay_x = FractionalDelay(p.tau_x_s, dt_s, batch)
+        # K_px s H_nm acting on x_p equals K_px H_nm acting on the perceived rate.
+        self.output_response = _lti([p.k_px * wnm2], nm, dt_s, "foh", batch) if self.has_output_response else None
+        num, den = remnant_tf(remnant)
+        self.k_n = np.broadcast_to(np.asarray(k_n, float), (batch,)).copy()
+        self.remnant_filter = _lti(num, den, dt_s, "zoh", batch, input_gain=self.k_n)
+        self.reset(seed)
+
+    def reset(self, seed=None) -> None:
+        if seed is not None:
+            self.seed = seed
+        seeds = self.seed
+        if isinstance(seeds, (int, np.integer, np.random.SeedSequence)):
+            seeds = [seeds] if self.batch == 1 else np.random.SeedSequence(seeds).spawn(self.batch)
+        if len(seeds) != self.batch:
+            raise ValueError(f"got {len(seeds)} seeds for a batch of {self.batch}")
+        self._rngs = [np.random.default_rng(s) for s in seeds]
+        self._noise = np.empty((0, self.batch))
+        self._noise_i = 0
+        for block in (self.delay_e, self.error_response, self.delay_x, self.output_response, self.remnant_filter):
+            if block is not None:
+                block.reset()
+        self.last_remnant = np.zeros(self.batch)
+
+    def _white(self) -> np.ndarray:
+        if self._noise_i >= len(self._noise):
+            self._noise = np.stack([rng.standard_normal(4096) for rng in self._rngs], axis=1)
+            self._noise_i = 0
+        w = self._noise[self._noise_i]
+        self._noise_i += 1
+        return w
+
+    def step(self, perceived: Perception) -> np.ndarray:
+        """Control output u[k] (deg, shape (batch,)) from what is perceived at tick k."""
+        u = self.error_response.step(self.delay_e.step(perceived.e))[:, 0]
+        if self.has_output_response:
+            u = u - self.output_response.step(self.delay_x.step(perceived.x_p_rate))[:, 0]
+        n = self.remnant_filter.step(self._white())[:, 0]
+        self.last_remnant = n
+        return u + n

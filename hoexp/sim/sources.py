@@ -1,0 +1,78 @@
+"""Who acts in the world: stick sources behind one interface.
+
+A stick source turns an :class:`~hoexp.tick.Observation` into a stick deflection (deg).
+The simulated pilot is one source; the pygame joystick and the keyboard/mouse fallback of
+the real-time station are others (``hoexp.station``), so every driver treats them alike.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+import numpy as np
+
+from hoexp.plan import Condition, Plan
+from hoexp.sim.pilot import Perception, SimulatedPilot
+from hoexp.sim.tick import Observation
+
+
+class StickSource(Protocol):
+    """Anything that produces a stick deflection each tick."""
+
+    def reset(self, seed: int | None = None) -> None: ...
+
+    def act(self, obs: Observation) -> np.ndarray:
+        """Stick deflection of tick k, deg, shape (batch,)."""
+        ...
+
+
+def perceive(obs: Observation, condition: Condition) -> Perception:
+    """What the simulated pilot perceives of the output: the platform's reported motion in
+    motion conditions, the displayed output in pursuit, nothing otherwise."""
+    if condition.has_motion:
+        rate = obs.motion[:, 1]
+    elif condition.display == "pursuit":
+        rate = obs.x_dot
+    else:
+        rate = np.zeros_like(obs.e)
+    return Perception(e=obs.e, x_p_rate=rate)
+
+
+class ModelPilotSource:
+    """The simulated pilot as a stick source (stick = u / stick gain).
+
+    Parameters
+    ----------
+    plan : Plan
+        Needs a ``simulated_pilot`` section.
+    condition : str
+        Condition name (selects the Table 4 parameters).
+    k_n : float or array_like
+        Remnant intensity per realization (see :func:`hoexp.sim.closed_loop.remnant_gain`).
+    batch : int
+        Realizations.
+    seed : int or numpy.random.SeedSequence
+        Remnant seed.
+    """
+
+    def __init__(self, plan: Plan, condition: str, *, k_n, batch: int = 1, seed=0):
+        if plan.simulated_pilot is None:
+            from hoexp.errors import PlanError
+
+            raise PlanError(f"plan {plan.name!r} has no simulated_pilot section; the model pilot needs one")
+        self.condition = plan.conditions[condition]
+        self.gain = plan.stick.gain
+        self.pilot = SimulatedPilot(
+            plan.simulated_pilot.parameters[condition],
+            plan.simulated_pilot.remnant,
+            plan.timing.dt_s,
+            k_n=k_n,
+            batch=batch,
+            seed=seed,
+        )
+
+    def reset(self, seed=None) -> None:
+        self.pilot.reset(seed)
+
+    def act(self, obs: Observation) -> np.ndarray:
+        return self.pilot.step(perceive(obs, self.condition)) / self.gain

@@ -1,0 +1,216 @@
+"""The loop process of the real-time station: one run per invocation (``hoexp run``).
+
+The operator console starts this process for every run it decides on; it can also be run
+by hand. It wires the parts together: a stick source (simulated pilot, joystick or
+keyboard/mouse), the platform (the ``hoexp platform`` process over zenoh, or the in-process
+model), the clock, the PFD (drawn on its own thread at the display's rate) and the zenoh
+status and announcement keys. Live status goes to ``hoexp/<station>/loop/status`` five times
+a second; the closed recording is announced on ``hoexp/<station>/recording/closed``.
+Exit status: 0 completed, 3 invalid, 130 aborted (SIGINT or SIGTERM end the run cleanly).
+"""
+
+from __future__ import annotations
+
+import json
+import signal
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from hoexp.experiment.run import RunSpec, execute_run
+from hoexp.experiment.session import NextRun
+from hoexp.plan import Plan
+from hoexp.recording.paths import run_folder
+
+EXIT_STATUS = {"completed": 0, "invalid": 3, "aborted": 130}
+
+
+@dataclass
+class StationOptions:
+    clock: str = "realtime"
+    speed: float = 1.0
+    platform: str = "zenoh"
+    pilot: str = "model"
+    display: bool = False
+    station: str = "lab"
+    f_n: float | None = None
+    joystick_index: int = 0
+    joystick_axis: int = 0
+    invert: bool = False
+    countdown_s: float = 3.0
+    """With a display: 'get ready' countdown before the run and RMS feedback after it, s."""
+
+
+def make_source(plan: Plan, condition: str, opts: StationOptions, seed_f_n: float):
+    if opts.pilot == "model":
+        from hoexp.sim.closed_loop import remnant_gain
+        from hoexp.sim.sources import ModelPilotSource
+
+        return ModelPilotSource(plan, condition, k_n=remnant_gain(plan, condition, seed_f_n))
+    from hoexp.station import stick
+
+    if opts.pilot == "joystick":
+        return stick.JoystickStick(
+            device_index=opts.joystick_index,
+            axis=opts.joystick_axis,
+            invert=opts.invert,
+            limit_deg=plan.stick.limit_deg,
+        )  # the tick applies the plan's dead zone
+    return stick.KeyboardMouseStick(
+        mode="keys" if opts.pilot == "keyboard" else "mouse", limit_deg=plan.stick.limit_deg
+    )
+
+
+class StatusPublisher:
+    """on_tick hook: every `every` ticks publish a small JSON status (off the critical path
+    as far as possible: a put of ~200 bytes, five times a second)."""
+
+    def __init__(self, zsession, station: str, run_id: str, condition: str, link=None, every: int = 20):
+        from hoexp.station.transport import key
+
+        self.pub = zsession.declare_publisher(key(station, "loop", "status")) if zsession else None
+        self.run_id, self.condition, self.link, self.every = run_id, condition, link, every
+        self.max_late = 0.0
+        self.overruns = 0
+        self.display = None
+        self.live = None
+
+    def __call__(self, s) -> None:
+        self.max_late = max(self.max_late, s.tick_lateness)
+        if self.live is not None:
+            self.live(s)
+        if self.display is not None:
+            self.display.update(s.e, s.f_t, s.x)
+        if self.pub is None or s.k % self.every:
+            return
+        alive = None if self.link is None else self.link.alive
+        self.pub.put(
+            json.dumps(
+                dict(
+                    state="running",
+                    run_id=self.run_id,
+                    condition=self.condition,
+                    k=s.k,
+                    t=s.t,
+                    in_window=s.in_window,
+                    max_lateness_ms=self.max_late * 1e3,
+                    platform_alive=alive,
+                )
+            ).encode()
+        )
+        self.max_late = 0.0
+
+
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
+def run_one(
+    plan: Plan,
+    text: str,
+    sha: str,
+    subject: str,
+    nxt: NextRun,
+    recordings: Path,
+    opts: StationOptions,
+    zsession=None,
+    log=print,
+    make_live=None,
+) -> dict:
+    """Record one run with the station's parts; returns the result as a dict.
+
+    `make_live` (``RunSpec -> sink``, e.g. :func:`hoexp.replay.live.live_factory`) adds a live view."""
+    from hoexp.recording.paths import check_recordings_folder
+    from hoexp.sim.clock import FastClock
+    from hoexp.sim.platform import PlatformModel
+    from hoexp.station.realtime import RealTimeClock
+
+    check_recordings_folder(recordings)
+    f_n = plan.simulated_pilot.remnant.f_n if opts.f_n is None and plan.simulated_pilot else (opts.f_n or 0.0)
+    needs_motion = plan.conditions[nxt.condition].has_motion
+    link = None
+    if opts.platform == "zenoh":
+        from hoexp.station.platform_link import PlatformLink
+
+        link = PlatformLink(zsession, opts.station, plan.timing.dt_s, silence_timeout_s=plan.platform.silence_timeout_s)
+        if needs_motion:
+            link.require_alive()
+        platform = link
+    else:
+        platform = PlatformModel(plan.platform, plan.timing.dt_s)
+    source = make_source(plan, nxt.condition, opts, f_n)
+    clock = RealTimeClock(plan.timing.tick_rate_hz, speed=opts.speed) if opts.clock == "realtime" else FastClock()
+    spec = RunSpec(
+        plan,
+        text,
+        sha,
+        subject,
+        nxt.condition,
+        nxt.kind,
+        nxt.index,
+        nxt.attempt,
+        clock=opts.clock,
+        extra={"pilot": opts.pilot, "f_n": f_n, "platform": opts.platform, "station": opts.station},
+    )
+    path = run_folder(recordings, plan.name, subject, nxt.condition) / f"{spec.run_id}.mcap"
+    status = StatusPublisher(zsession, opts.station, spec.run_id, nxt.condition, link)
+    if make_live is not None:
+        status.live = make_live(spec)
+    render = None
+    if opts.display:
+        from hoexp.station.pfd import PrimaryFlightDisplay, open_window
+        from hoexp.station.pfd_render import RenderLoop
+
+        pfd = PrimaryFlightDisplay.for_condition(plan, nxt.condition, surface=open_window())
+        render = RenderLoop(pfd).start()
+        status.display = render
+        render.show_countdown(opts.countdown_s, f"{nxt.condition}: {nxt.kind} run {nxt.index}")
+        time.sleep(opts.countdown_s)
+        render.show_tracking()
+    # SIGTERM from the console ends the run like Ctrl-C: the file is closed and marked aborted.
+    previous = signal.signal(signal.SIGTERM, _interrupt)
+    result = None
+    try:
+        result = execute_run(spec, path, source, platform, clock=clock, on_tick=status)
+    except KeyboardInterrupt:
+        result = None
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+        if render is not None:
+            if result is not None:  # the participant's feedback: this run's RMS and the trend
+                from hoexp.experiment.session import session_progress
+
+                history = finite(rms_history(session_progress(plan, subject, recordings)[0], nxt.condition))
+                render.show_feedback(result.rms_e_deg, f"{nxt.condition} {nxt.kind} {nxt.index}", history)
+                time.sleep(opts.countdown_s)
+            render.stop()
+        if link is not None:
+            link.close()
+        if status.live is not None:
+            status.live.close()
+    out = dict(
+        path=str(path), run_id=spec.run_id, condition=nxt.condition, run_kind=nxt.kind, subject=subject, plan=plan.name
+    )
+    if result is None:
+        out.update(status="aborted", reason="interrupted by the operator", rms_e_deg=float("nan"))
+    else:
+        out.update(status=result.status, reason=result.reason, rms_e_deg=result.rms_e_deg)
+    if zsession is not None:
+        from hoexp.station.transport import key, publish_json
+
+        publish_json(zsession, key(opts.station, "recording", "closed"), out)
+        publish_json(zsession, key(opts.station, "loop", "status"), dict(state="idle", last=out))
+    return out
+
+
+def rms_history(progress, condition: str) -> list[float]:
+    for p in progress:
+        if p.condition == condition:
+            return p.training_rms + p.measurement_rms
+    return []
+
+
+def finite(values) -> list[float]:
+    return [float(v) for v in values if np.isfinite(v)]

@@ -1,0 +1,235 @@
+"""The motion platform over zenoh: the stand-in server and the loop's link to it.
+
+:class:`PlatformServer` runs in the ``hoexp platform`` process (the stand-in for the SIMONA
+hexapod). Every setpoint it receives is applied `delay_s` of wall-clock time after its
+arrival, through the plan's optional actuator dynamics and travel limits, and the resulting
+state is published; without new setpoints the last state is re-published every tick, so the
+loop can tell a quiet platform from a dead one. It holds a liveliness token while it runs.
+
+:class:`PlatformLink` is the loop's side, with the same ``step(setpoint) -> state`` as the
+in-process :class:`~hoexp.platform.PlatformModel`: it publishes the setpoint and returns the
+newest state received, never waiting on the network. If the platform's token disappears or
+no state arrives for `silence_timeout_s`, the link ramps the setpoint to neutral over
+`ramp_s` and then ends the run (:class:`~hoexp.clock.StopRun`), which is recorded as invalid.
+"""
+
+from __future__ import annotations
+
+import collections
+import math
+import threading
+import time
+
+import numpy as np
+
+from hoexp.errors import HoexpError
+from hoexp.plan import Platform
+from hoexp.sim.clock import StopRun
+from hoexp.sim.platform import PlatformDynamics
+from hoexp.station.transport import MOTION, key
+
+
+def _fast_publisher(session, key_expr: str):
+    """Express (unbatched) and dropping under congestion: a put never blocks the tick."""
+    import zenoh
+
+    return session.declare_publisher(key_expr, express=True, congestion_control=zenoh.CongestionControl.DROP)
+
+
+class PlatformServer:
+    """Wall-clock platform stand-in publishing its state over zenoh.
+
+    Parameters
+    ----------
+    session : zenoh.Session
+    station : str
+    config : hoexp.plan.Platform
+        Delay, actuator and limits (the plan's ``platform`` section).
+    tick_rate_hz : float
+        Heartbeat rate when no setpoints arrive (and the actuator's step rate).
+    """
+
+    def __init__(self, session, station: str, config: Platform, tick_rate_hz: float = 100.0):
+        self.config = config
+        self.period_s = 1.0 / tick_rate_hz
+        self.dynamics = PlatformDynamics(config, self.period_s)
+        self._pending: collections.deque = collections.deque()
+        self._wake = threading.Event()
+        self._stop = threading.Event()
+        self.state = np.zeros(3)
+        self.k_applied = -1.0
+        self.published = 0
+        self._pub = _fast_publisher(session, key(station, "platform", "state"))
+        self._sub = session.declare_subscriber(key(station, "motion", "setpoint"), self._on_setpoint)
+        self._token = session.liveliness().declare_token(key(station, "platform", "alive"))
+        self._thread = threading.Thread(target=self._run, name="platform", daemon=True)
+        self._thread.start()
+
+    def _on_setpoint(self, sample) -> None:
+        k, t, yaw, rate, acc = MOTION.unpack(sample.payload.to_bytes())
+        self._pending.append((time.perf_counter() + self.config.delay_s, k, t, yaw, rate, acc))
+        self._wake.set()
+
+    def _run(self) -> None:
+        perf = time.perf_counter
+        last_pub = perf()
+        while not self._stop.is_set():
+            due = self._pending[0][0] if self._pending else last_pub + self.period_s
+            remaining = due - perf()
+            if remaining > 0.001:
+                self._wake.wait(remaining - 0.001)
+                self._wake.clear()
+                continue
+            while perf() < due:  # spin the last millisecond: sleep overshoots
+                pass
+            if self._pending and self._pending[0][0] <= perf():
+                _, k, t, yaw, rate, acc = self._pending.popleft()
+                self.state = self.dynamics.apply([[yaw, rate, acc]])[0]
+                self.k_applied, t_applied = k, t
+            else:
+                t_applied = math.nan
+            self._pub.put(MOTION.pack(self.k_applied, t_applied, *self.state))
+            self.published += 1
+            last_pub = perf()
+
+    def close(self) -> None:
+        self._stop.set()
+        self._wake.set()
+        self._thread.join(timeout=2)
+        self._token.undeclare()
+        self._sub.undeclare()
+        self._pub.undeclare()
+
+
+class PlatformLink:
+    """The loop's link to the platform process; a drop-in for PlatformModel.
+
+    Parameters
+    ----------
+    session : zenoh.Session
+    station : str
+    dt_s : float
+        Tick period, s.
+    silence_timeout_s : float
+        A platform silent (or without its liveliness token) this long is a fault.
+    ramp_s : float
+        Duration of the ramp of the setpoint to neutral after a fault.
+    """
+
+    def __init__(self, session, station: str, dt_s: float, *, silence_timeout_s: float = 0.1, ramp_s: float = 1.0):
+        self.session, self.station, self.dt_s = session, station, dt_s
+        self.silence_timeout_s, self.ramp_s = silence_timeout_s, ramp_s
+        self._latest = (0.0, -1.0, np.zeros((1, 3)))  # (arrival time, k applied, state)
+        self.round_trips: list[float] | None = None
+        """Set to a list to collect setpoint -> state round trips, s (the platform delay included)."""
+        self._sent_at: dict[int, float] = {}
+        self._token_alive = False
+        self._pub = _fast_publisher(session, key(station, "motion", "setpoint"))
+        self._sub = session.declare_subscriber(key(station, "platform", "state"), self._on_state)
+        self._live = session.liveliness().declare_subscriber(
+            key(station, "platform", "alive"), self._on_token, history=True
+        )
+        self.reset()
+
+    # -- callbacks (zenoh threads): single assignments only, read by the tick -------------
+    def _on_state(self, sample) -> None:
+        k, t_applied, yaw, rate, acc = MOTION.unpack(sample.payload.to_bytes())
+        now = time.perf_counter()
+        self._latest = (now, k, np.array([[yaw, rate, acc]]))
+        if self.round_trips is not None and not math.isnan(t_applied):
+            sent = self._sent_at.pop(int(k), None)
+            if sent is not None:
+                self.round_trips.append(now - sent)
+
+    def _on_token(self, sample) -> None:
+        import zenoh
+
+        self._token_alive = sample.kind == zenoh.SampleKind.PUT
+
+    # -- the loop's side ------------------------------------------------------------------
+    def wait_alive(self, timeout_s: float = 2.0) -> bool:
+        """True once the platform's token and a first state have been seen (waits, off the tick)."""
+        deadline = time.perf_counter() + timeout_s
+        while time.perf_counter() < deadline:
+            if (
+                self._token_alive
+                and self._latest[0] > 0
+                and time.perf_counter() - self._latest[0] < self.silence_timeout_s
+            ):
+                return True
+            time.sleep(0.01)
+        return False
+
+    def require_alive(self, timeout_s: float = 5.0) -> None:
+        """Wait (between runs, off the tick) up to `timeout_s` for the platform; refuse the run without it.
+
+        5 s covers a platform process that is being restarted (it takes about 3 s to start here)."""
+        if not self.wait_alive(timeout_s):
+            raise HoexpError(
+                f"no motion platform is alive on station {self.station!r} (key "
+                f"{key(self.station, 'platform', 'alive')}); start it with `hoexp platform PLAN` "
+                "before a run with motion"
+            )
+
+    def reset(self, monitor: bool = True) -> None:
+        """Start a run. With `monitor` (runs with motion) a silent or vanished platform is a fault;
+        without it (no motion) the setpoints, all neutral, are sent but the platform is not needed."""
+        self.monitor = monitor
+        self.k = 0
+        self.fault: str | None = None
+        self._ramp_from = None
+        self._ramp_i = 0
+        self.last_sent = np.zeros((1, 3))
+
+    def _check(self) -> str | None:
+        silent = time.perf_counter() - self._latest[0]
+        if not self._token_alive:
+            return "the motion platform's liveliness token disappeared"
+        if silent > self.silence_timeout_s:
+            return f"the motion platform was silent for {silent * 1000:.0f} ms (limit {self.silence_timeout_s * 1000:.0f} ms)"
+        return None
+
+    @property
+    def alive(self) -> bool:
+        """True while the platform's liveliness token is present."""
+        return self._token_alive
+
+    def latest_state(self) -> np.ndarray:
+        """The newest state received (1, 3); read at the start of each tick."""
+        return self._latest[2]
+
+    def step(self, setpoint) -> np.ndarray:
+        """Publish the setpoint of this tick; return the newest reported state (1, 3)."""
+        setpoint = np.asarray(setpoint, float).reshape(1, 3)
+        if self.monitor and self.fault is None and self.k > 0:
+            self.fault = self._check()
+            if self.fault is not None:
+                self._ramp_from = self.last_sent.copy()
+        if self.fault is not None:
+            setpoint = self._ramp()
+        self.last_sent = setpoint
+        if self.round_trips is not None:
+            self._sent_at[self.k] = time.perf_counter()
+        self._pub.put(MOTION.pack(float(self.k), self.k * self.dt_s, *setpoint[0]))
+        self.k += 1
+        return self._latest[2]
+
+    def _ramp(self) -> np.ndarray:
+        """Raised-cosine ramp of the yaw setpoint from where it was to neutral, then StopRun."""
+        n = max(1, round(self.ramp_s / self.dt_s))
+        if self._ramp_i > n:
+            raise StopRun(f"{self.fault}; setpoint ramped to neutral over {self.ramp_s:g} s")
+        s = self._ramp_i / n
+        y0 = self._ramp_from[0, 0]
+        yaw = y0 * 0.5 * (1 + math.cos(math.pi * s))
+        rate = -y0 * 0.5 * math.pi / (n * self.dt_s) * math.sin(math.pi * s)
+        acc = -y0 * 0.5 * (math.pi / (n * self.dt_s)) ** 2 * math.cos(math.pi * s)
+        self._ramp_i += 1
+        return np.array([[yaw, rate, acc if self._ramp_i <= n else 0.0]])
+
+    def close(self) -> None:
+        for h in (self._live, self._sub, self._pub):
+            try:
+                h.undeclare()
+            except Exception:  # already gone with the session
+                pass

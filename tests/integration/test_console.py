@@ -1,0 +1,152 @@
+"""The operator console: --auto end to end with real processes, and the Textual UI driven by keys."""
+
+import asyncio
+import json
+import subprocess
+import sys
+import time
+
+import pytest
+from conftest import PLANS, free_port
+
+from hoexp.console.tui import ConsoleApp
+from hoexp.plan import load_plan
+from hoexp.recording import read_run
+
+
+@pytest.mark.slow
+def test_console_auto_runs_the_smoke_plan_in_real_time(tmp_path):
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "hoexp",
+            "console",
+            str(PLANS / "smoke.yaml"),
+            "--auto",
+            "--recordings",
+            str(tmp_path),
+            "--endpoint",
+            endpoint,
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert proc.stdout.count("[completed]") == 6
+    from hoexp.experiment.session import session_progress
+
+    progress, nxt = session_progress(load_plan(PLANS / "smoke.yaml"), "1", tmp_path)
+    assert nxt is None and all(len(p.training_rms) == 1 and len(p.measurement_rms) == 2 for p in progress)
+    c3 = read_run(tmp_path / "smoke/1/C3/measurement-02.mcap")
+    assert c3.complete and c3.metadata["clock"] == "realtime"
+    end = c3.end_event
+    assert end["status"] == "completed" and end["overruns"] < 5
+    s = c3.signals
+    assert abs(s["platform_yaw"]).max() > 0.5  # motion went through the platform process
+    log = [json.loads(line) for line in (tmp_path / "smoke/1/session.log.jsonl").read_text().splitlines()]
+    events = [e["event"] for e in log]
+    assert events.count("operator_start") == 6 and "operator_start_platform" in events
+
+
+def test_tui_starts_and_records_a_run_by_key(tmp_path):
+    plan_path = PLANS / "smoke.yaml"
+    app = ConsoleApp(
+        plan_path,
+        load_plan(plan_path),
+        "2",
+        tmp_path,
+        f"tcp/127.0.0.1:{free_port()}",
+        "lab",
+        ["--clock", "fast", "--platform", "model", "--pilot", "model"],
+        start_platform=False,
+    )
+
+    async def drive():
+        async with app.run_test() as pilot:
+            await pilot.pause()
+            assert app.next_run.run_id == "training-01" and app.next_run.condition == "C3"
+            await pilot.press("s")
+            deadline = time.monotonic() + 60
+            while app.ctl.last is None and time.monotonic() < deadline:
+                await pilot.pause(0.2)
+            await pilot.pause(0.5)
+            assert app.ctl.last["status"] == "completed"
+            assert app.next_run.run_id == "measurement-01"
+            await pilot.press("r")  # repeat the last run as its second attempt
+            deadline = time.monotonic() + 60
+            while (app.ctl.running or app.ctl.last["run_id"] != "training-01-a2") and time.monotonic() < deadline:
+                await pilot.pause(0.2)
+            await pilot.press("q")
+
+    asyncio.run(drive())
+    assert (tmp_path / "smoke/2/C3/training-01.mcap").is_file()
+    assert (tmp_path / "smoke/2/C3/training-01-a2.mcap").is_file()
+    events = [json.loads(line)["event"] for line in (tmp_path / "smoke/2/session.log.jsonl").read_text().splitlines()]
+    assert events[:2] == ["operator_start", "run_end"] and "operator_repeat" in events
+
+
+def test_loop_process_with_display_records_a_run(tmp_path):
+    env = dict(__import__("os").environ, SDL_VIDEODRIVER="dummy")
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "hoexp",
+            "run",
+            "smoke",
+            "--subject",
+            "1",
+            "--condition",
+            "C3",
+            "--kind",
+            "training",
+            "--index",
+            "1",
+            "--recordings",
+            str(tmp_path),
+            "--clock",
+            "fast",
+            "--platform",
+            "model",
+            "--display",
+            "--endpoint",
+            f"tcp/127.0.0.1:{free_port()}",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env=env,
+    )
+    assert proc.returncode == 0, proc.stderr
+    out = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert out["status"] == "completed" and out["rms_e_deg"] > 0
+    assert read_run(out["path"]).complete
+
+
+def test_loop_process_rejects_unknown_condition(tmp_path):
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "hoexp",
+            "run",
+            "smoke",
+            "--subject",
+            "1",
+            "--condition",
+            "C9",
+            "--kind",
+            "training",
+            "--index",
+            "1",
+            "--recordings",
+            str(tmp_path),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert proc.returncode == 2 and "allowed: C0, C3" in proc.stderr and "Traceback" not in proc.stderr

@@ -1,0 +1,288 @@
+"""The Monte Carlo study: a small study end to end, resumption, seeds, r^2, user errors."""
+
+import argparse
+import csv
+import json
+
+import numpy as np
+import pytest
+
+from hoexp.analysis import ArxGrid
+from hoexp.cli.montecarlo import add_montecarlo_command, cmd_montecarlo
+from hoexp.errors import HoexpError
+from hoexp.montecarlo import (
+    compare_with_experiment,
+    experiment_curves,
+    load_results,
+    make_spec,
+    montecarlo,
+    pearson_r2,
+    r_squared,
+    realization_seed,
+    result_path,
+    run_block,
+    run_study,
+    simulate_block,
+    with_kc,
+)
+from hoexp.montecarlo.compare import best_f_n
+from hoexp.montecarlo.study import plan_fingerprint
+from hoexp.montecarlo.summary import FIG9_COLUMNS, Curve
+from hoexp.reports.report import C_SWEEP
+
+SMALL = ArxGrid(n_a=range(1, 4), n_be=range(1, 4), n_ke=range(10), n_bx=range(3), n_kx=range(6))
+TIMING = ("identify_s", "simulate_s")
+
+
+def _spec(plan, **kw):
+    args = dict(conditions=["C0", "C3"], f_ns=[0.1, 0.3], realizations=4, seed=5, grid=SMALL, block_size=3)
+    args.update(kw)
+    return make_spec(plan, **args)
+
+
+def _read(path):
+    with open(path, newline="", encoding="utf-8") as fh:
+        return list(csv.DictReader(fh))
+
+
+def _strip(res):
+    return {k: v for k, v in res.items() if k not in TIMING}
+
+
+@pytest.fixture(scope="module")
+def reference(smoke_plan, tmp_path_factory):
+    """An uninterrupted in-process study (block size 4) to compare the others with."""
+    out = tmp_path_factory.mktemp("mc_reference")
+    rep = montecarlo(_spec(smoke_plan, block_size=4), out, n_workers=0, progress=False)
+    return out, rep
+
+
+@pytest.fixture(scope="module")
+def recordings(tmp_path_factory):
+    """Two subjects' smoke sessions flown by the simulated pilot: the "experiment"."""
+    from hoexp.experiment.headless import headless_session
+
+    root = tmp_path_factory.mktemp("mc_recordings")
+    for s in ("1", "2"):
+        headless_session("smoke", s, str(root), log=lambda m: None)
+    return root
+
+
+def test_small_study_end_to_end_on_local_dask(smoke_plan, tmp_path, reference, recordings):
+    from hoexp.reports.pipeline import dask_client
+
+    client = dask_client(n_workers=2)  # loopback-only local cluster
+    try:
+        assert all(addr.startswith("tcp://127.0.0.1:") for addr in client.scheduler_info()["workers"])
+        rep = montecarlo(
+            _spec(smoke_plan), tmp_path / "mc", client=client, progress=False, experiment_paths=[recordings]
+        )
+    finally:
+        cluster = client.cluster
+        client.close()
+        cluster.close()
+    out = tmp_path / "mc"
+    assert rep.run.computed == 16 and rep.run.existing == 0 and not rep.run.errors
+    rows = _read(out / "fig9.csv")
+    assert list(rows[0]) == FIG9_COLUMNS
+    assert len(rows) == 2 * 2 * C_SWEEP.size
+    at = {(r["condition"], r["f_n"], r["c"]): r for r in rows}
+    for c in ("1", "3", "5", "10"):
+        assert ("C0", "0.1", c) in at and ("C3", "0.3", c) in at
+    # C3 has an output response, C0 none: at c = 5 the C3 curve lies above the C0 curve.
+    assert float(at[("C3", "0.1", "5")]["output_response_fraction"]) == 1.0
+    assert float(at[("C0", "0.1", "5")]["output_response_fraction"]) < 0.5
+    real = _read(out / "realizations.csv")
+    assert len(real) == 16 and {r["kc"] for r in real} == {"10"}
+    assert {"critical_c", "c1_orders", "c10_output_response", "seed", "k_n"} <= set(real[0])
+    assert len(list((out / "results").rglob("r*_s5.json"))) == 16
+    for name in ("fig9.png", "r2.csv", "experiment.csv"):
+        assert (out / name).stat().st_size > 0
+    r2 = _read(out / "r2.csv")
+    assert {(r["condition"], r["f_n"]) for r in r2} == {("C0", "0.1"), ("C0", "0.3"), ("C3", "0.1"), ("C3", "0.3")}
+    # One best F_n per condition whose experiment curve is not constant (else r^2 is undefined).
+    for cond in ("C0", "C3"):
+        mine = [r for r in r2 if r["condition"] == cond]
+        defined = [r for r in mine if r["r2"] != "nan"]
+        assert sum(int(r["best"]) for r in mine) == (1 if defined else 0)
+    assert any(r["r2"] != "nan" for r in r2)
+    assert "r^2" in rep.text()
+    # Dask with blocks of 3 gives exactly the in-process study with blocks of 4.
+    for name in ("fig9.csv", "realizations.csv"):
+        assert (out / name).read_bytes() == (reference[0] / name).read_bytes()
+
+
+def test_resume_after_interruption(smoke_plan, tmp_path, reference):
+    spec = _spec(smoke_plan)
+    seen = []
+
+    def interrupt_after_5(res):
+        seen.append(res["realization"])
+        if len(seen) == 5:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_study(spec, tmp_path, n_workers=0, progress=False, on_result=interrupt_after_5)
+    files = sorted((tmp_path / "results").rglob("*.json"))
+    assert len(files) == 5
+    assert not list(tmp_path.rglob("*.tmp"))
+    assert all(json.loads(f.read_text())["condition"] for f in files)  # complete files only
+
+    computed = []
+    run = run_study(
+        spec,
+        tmp_path,
+        n_workers=0,
+        progress=False,
+        on_result=lambda r: computed.append((r["condition"], r["f_n"], r["realization"])),
+    )
+    assert run.existing == 5 and run.computed == 11 and len(set(computed)) == 11
+    # A deleted result is recomputed alone; a finished study computes nothing.
+    victim = result_path(tmp_path, "C3", 0.3, 2, 5)
+    victim.unlink()
+    again = []
+    run = run_study(
+        spec,
+        tmp_path,
+        n_workers=0,
+        progress=False,
+        on_result=lambda r: again.append((r["condition"], r["f_n"], r["realization"])),
+    )
+    assert again == [("C3", 0.3, 2)] and run.existing == 15
+    assert run_study(spec, tmp_path, n_workers=0, progress=False).computed == 0
+    rep = montecarlo(spec, tmp_path, n_workers=0, progress=False)
+    for name in ("fig9.csv", "realizations.csv"):
+        assert (tmp_path / name).read_bytes() == (reference[0] / name).read_bytes()
+    assert [_strip(r) for r in rep.results] == [_strip(r) for r in reference[1].results]
+
+
+def test_fixed_seed_gives_identical_results(smoke_plan, tmp_path, reference):
+    montecarlo(_spec(smoke_plan, block_size=4), tmp_path / "again", n_workers=0, progress=False)
+    for name in ("fig9.csv", "realizations.csv"):
+        assert (tmp_path / "again" / name).read_bytes() == (reference[0] / name).read_bytes()
+    other = montecarlo(_spec(smoke_plan, seed=6), tmp_path / "seed6", n_workers=0, progress=False)
+    crit = [r["critical_c"] for r in other.results]
+    assert crit != [r["critical_c"] for r in reference[1].results]
+
+
+def test_realization_alone_equals_realization_in_a_batch(smoke_plan):
+    spec = _spec(smoke_plan)
+    args = (spec.plan, SMALL, "C3", 0.3, spec.k_n[("C3", 0.3)], 5)
+    fp = plan_fingerprint(spec.plan)
+    batch = run_block(*args, [0, 1, 2, 3], fp)
+    alone = run_block(*args, [2], fp)
+    assert _strip(alone[0]) == _strip(batch[2])
+    assert _strip(batch[1]) != _strip(batch[2])
+    # The signals themselves, bit for bit.
+    seeds = [realization_seed(5, "C3", 0.3, r) for r in range(4)]
+    many = simulate_block(spec.plan, "C3", spec.k_n[("C3", 0.3)], seeds)
+    one = simulate_block(spec.plan, "C3", spec.k_n[("C3", 0.3)], seeds[2:3])
+    np.testing.assert_array_equal(many.u[2], one.u[0])
+    np.testing.assert_array_equal(many.x[2], one.x[0])
+    assert 0.2 < float(one.f_n_measured[0]) < 0.4
+
+
+def test_r_squared_against_hand_computed_reference():
+    y = np.array([1.0, 1.0, 0.5, 0.0])
+    s = np.array([1.0, 0.5, 0.5, 0.0])
+    # mean(y) = 0.625; SS_tot = 2 * 0.375^2 + 0.125^2 + 0.625^2 = 0.6875; SS_res = 0.5^2 = 0.25
+    assert r_squared(s, y) == pytest.approx(1 - 0.25 / 0.6875)
+    assert r_squared(y, y) == 1.0
+    assert np.isnan(r_squared(s, np.ones(4)))
+    assert pearson_r2(2 * y + 1, y) == pytest.approx(1.0)
+    c = np.arange(4.0)
+    sim = {
+        ("C0", 0.1): Curve(c, s, c, 10),
+        ("C0", 0.2): Curve(c, y, c, 10),
+        ("C3", 0.1): Curve(c, y, c, 10),
+        ("C3", 0.2): Curve(c, s, c, 10),
+        ("P0", 0.1): Curve(c, y, c, 10),
+    }
+    exp = {"C0": dict(curve=Curve(c, y, c, 5)), "C3": dict(curve=Curve(c, y, c, 5))}
+    rows = compare_with_experiment(sim, exp)
+    assert {(r["condition"], r["f_n"]) for r in rows} == {("C0", 0.1), ("C0", 0.2), ("C3", 0.1), ("C3", 0.2)}
+    best = {r["condition"]: r["f_n"] for r in rows if r["best"]}
+    assert best == {"C0": 0.2, "C3": 0.1}
+    assert best_f_n(rows)["mean"] in (0.1, 0.2)  # equal means: either
+
+
+def test_experiment_curve_is_the_fraction_over_subjects(recordings):
+    exp = experiment_curves([recordings], SMALL)
+    assert set(exp) == {"C0", "C3"}
+    for e in exp.values():
+        assert e["curve"].n == 2 and e["n_runs"] == [2, 2] and e["kc"] == [10.0]
+        assert set(np.unique(e["curve"].fraction)) <= {0.0, 0.5, 1.0}
+    assert exp["C3"]["curve"].fraction[C_SWEEP == 5.0][0] == 1.0
+
+
+def test_user_errors_are_clear(smoke_plan, tmp_path):
+    with pytest.raises(HoexpError, match="allowed: C0, C3"):
+        make_spec(smoke_plan, conditions=["C0", "C9"])
+    with pytest.raises(HoexpError, match=r"F_n = 1.2 must be a number in \[0, 1\)"):
+        make_spec(smoke_plan, f_ns=[0.1, 1.2])
+    with pytest.raises(HoexpError, match="cannot be reached"):
+        make_spec(smoke_plan, f_ns=[0.99])
+    with pytest.raises(HoexpError, match="Kc must be a finite number > 0"):
+        with_kc(smoke_plan, -4)
+    run_study(_spec(smoke_plan, realizations=1, conditions=["C0"], f_ns=[0.1]), tmp_path, n_workers=0, progress=False)
+    other = _spec(with_kc(smoke_plan, 4.0), realizations=1, conditions=["C0"], f_ns=[0.1])
+    with pytest.raises(HoexpError, match="another Kc"):
+        run_study(other, tmp_path, n_workers=0, progress=False)
+    with pytest.raises(HoexpError, match="another ARX grid"):
+        run_study(
+            make_spec(smoke_plan, realizations=1, conditions=["C0"], f_ns=[0.1], seed=5),
+            tmp_path,
+            n_workers=0,
+            progress=False,
+        )
+
+
+def _cli(argv):
+    ap = argparse.ArgumentParser()
+    add_montecarlo_command(ap.add_subparsers(dest="command"))
+    return cmd_montecarlo(ap.parse_args(argv))
+
+
+def test_cli_runs_a_study_with_kc_override(tmp_path, capsys):
+    out = tmp_path / "kc4"
+    grid = "n_a=1-3,n_be=1-3,n_ke=0-9,n_bx=0-2,n_kx=0-5"
+    argv = [
+        "montecarlo",
+        "smoke",
+        "--conditions",
+        "C3",
+        "--fn",
+        "0.2",
+        "--realizations",
+        "2",
+        "--kc",
+        "4",
+        "--grid",
+        grid,
+        "--workers",
+        "0",
+        "--out",
+        str(out),
+        "--no-progress",
+    ]
+    assert _cli(argv) == 0
+    text = capsys.readouterr().out
+    assert "Kc = 4" in text and "2 computed" in text
+    assert json.loads((out / "study.json").read_text())["kc"] == 4.0
+    assert {r["kc"] for r in _read(out / "realizations.csv")} == {"4"}
+    assert _cli(argv) == 0 and "2 realizations were stored already, 0 computed" in capsys.readouterr().out
+    with pytest.raises(HoexpError, match="allowed: C0, C3"):
+        _cli(["montecarlo", "smoke", "--conditions", "C1", "--workers", "0"])
+    with pytest.raises(HoexpError, match="--fn"):
+        _cli(["montecarlo", "smoke", "--fn", "0.1,abc", "--workers", "0"])
+
+
+def test_load_results_refuses_a_foreign_kc(smoke_plan, tmp_path):
+    spec = _spec(smoke_plan, realizations=1, conditions=["C0"], f_ns=[0.1])
+    run_study(spec, tmp_path, n_workers=0, progress=False)
+    p = result_path(tmp_path, "C0", 0.1, 0, 5)
+    data = json.loads(p.read_text())
+    data["kc"] = 4.0
+    p.write_text(json.dumps(data))
+    with pytest.raises(HoexpError, match="Kc = 4"):
+        load_results(spec, tmp_path)

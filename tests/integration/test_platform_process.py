@@ -1,0 +1,95 @@
+"""The real-time loop with the platform stand-in as a real process over zenoh on loopback."""
+
+import subprocess
+import sys
+import threading
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import free_port
+
+from hoexp.errors import HoexpError
+from hoexp.experiment.run import RunSpec, execute_run
+from hoexp.plan import load_plan, plan_sha256
+from hoexp.recording import read_run
+from hoexp.sim.closed_loop import remnant_gain
+from hoexp.sim.sources import ModelPilotSource
+from hoexp.station.platform_link import PlatformLink
+from hoexp.station.realtime import RealTimeClock
+from hoexp.station.transport import open_session
+
+
+@pytest.fixture()
+def station(short_plan):
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "hoexp", "platform", str(short_plan), "--endpoint", endpoint],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    assert "platform ready" in proc.stdout.readline()
+    session = open_session(endpoint)
+    link = PlatformLink(session, "lab", 0.01)
+    yield proc, link, endpoint
+    proc.kill()
+    proc.wait()
+    link.close()
+    session.close()
+
+
+def _run(plan_path, link, out: Path, condition="C3"):
+    plan = load_plan(plan_path)
+    link.require_alive(5.0)
+    spec = RunSpec(
+        plan, plan_path.read_text(), plan_sha256(plan_path), "1", condition, "measurement", 1, clock="realtime"
+    )
+    source = ModelPilotSource(plan, condition, k_n=remnant_gain(plan, condition, 0.1))
+    return plan, execute_run(spec, out, source, link, clock=RealTimeClock(plan.timing.tick_rate_hz))
+
+
+def _lags(setpoint, platform, skip=50, max_lag=10):
+    """Per tick k >= skip: the lag L (ticks) with platform[k] == setpoint[k - L] exactly (-1: none)."""
+    out = []
+    for k in range(skip, len(platform)):
+        match = [lag for lag in range(max_lag + 1) if platform[k] == setpoint[k - lag]]
+        out.append(match[0] if match else -1)
+    return np.array(out)
+
+
+def test_realtime_run_through_the_platform_process(station, short_plan, tmp_path):
+    proc, link, _ = station
+    plan, result = _run(short_plan, link, tmp_path / "run.mcap")
+    assert result.status == "completed"
+    run = read_run(tmp_path / "run.mcap")
+    s = run.signals
+    assert run.complete and len(s["t"]) == plan.timing.n_ticks
+    np.testing.assert_allclose(np.diff(s["t"]), 0.01, rtol=1e-9)  # one sample every 10 ms
+    assert np.all(s["tick_lateness"] < 0.010)  # every tick started before its successor's deadline
+    lags = _lags(s["setpoint_yaw"], s["platform_yaw"])
+    assert np.all(lags >= 0)  # the platform returns exactly what was sent, delayed
+    # 30 ms +- one tick (the transport adds ~1 ms; a loaded machine may add a tick now and then)
+    assert np.median(lags) in (2, 3, 4) and np.mean((lags >= 2) & (lags <= 4)) > 0.9
+    assert [e["kind"] for e in run.events][-1] == "run_end"
+
+
+def test_platform_killed_mid_run_ramps_to_neutral_and_marks_invalid(station, short_plan, tmp_path):
+    proc, link, _ = station
+    threading.Timer(1.5, proc.kill).start()
+    _, result = _run(short_plan, link, tmp_path / "run.mcap")
+    assert result.status == "invalid" and "platform" in result.reason
+    run = read_run(tmp_path / "run.mcap")
+    assert run.complete  # readable and closed properly
+    sp = run.signals["setpoint_yaw"]
+    assert abs(sp[-1]) < 1e-12 and len(sp) < load_plan(short_plan).timing.n_ticks
+    assert np.all(np.abs(np.diff(sp[-90:])) < 0.2)  # a ramp, not a jump
+    assert any(e["kind"] == "fault" for e in run.events)
+
+
+def test_run_with_motion_refuses_to_start_without_platform(tmp_path):
+    session = open_session(f"tcp/127.0.0.1:{free_port()}")
+    link = PlatformLink(session, "lab", 0.01)
+    with pytest.raises(HoexpError, match="no motion platform is alive"):
+        link.require_alive(0.5)
+    session.close()

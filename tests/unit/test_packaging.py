@@ -1,0 +1,70 @@
+"""The distribution as files: the package list, the shipped plans, the locks, the bounds.
+
+tests/integration/test_install.py installs a wheel outside the tree and measures what
+commands import."""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+PYPROJECT = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))
+
+
+def test_package_list_names_every_package():
+    on_disk = {".".join(p.parent.relative_to(ROOT).parts) for p in (ROOT / "hoexp").rglob("__init__.py")}
+    listed = set(PYPROJECT["tool"]["setuptools"]["packages"])
+    assert listed - {"hoexp.experiment_plans"} == on_disk
+    assert PYPROJECT["tool"]["setuptools"]["package-dir"]["hoexp.experiment_plans"] == "experiment_plans"
+
+
+def test_shipped_plans_are_found_by_name():
+    from hoexp.plan import load_plan, resolve_plan_path, shipped_plans
+
+    names = set(shipped_plans())
+    assert {"smoke", "roggenkamper2016_yaw"} <= names
+    assert names == {p.stem for p in (ROOT / "experiment_plans").glob("*.yaml")}
+    for name in names:
+        assert load_plan(resolve_plan_path(name)).name == name
+
+
+def test_unknown_plan_names_the_shipped_ones(tmp_path):
+    from hoexp.errors import PlanError
+    from hoexp.plan import resolve_plan_path
+
+    with pytest.raises(PlanError, match="smoke") as info:
+        resolve_plan_path("no_such_plan")
+    assert "roggenkamper2016_yaw" in str(info.value)
+    with pytest.raises(PlanError, match="not a plan file"):
+        resolve_plan_path(tmp_path)
+
+
+def _pins(path: Path) -> dict[str, set[str]]:
+    pins: dict[str, set[str]] = {}
+    for line in path.read_text(encoding="utf-8").splitlines():
+        if line and line[0].isalpha():
+            name, _, rest = line.partition("==")
+            pins.setdefault(name.lower(), set()).add(rest.split()[0].rstrip(";"))
+    return pins
+
+
+def test_locks_pin_every_package_with_hashes_and_agree():
+    full, core = _pins(ROOT / "requirements/lock.txt"), _pins(ROOT / "requirements/core.txt")
+    for path in ("requirements/lock.txt", "requirements/core.txt"):
+        text = (ROOT / path).read_text(encoding="utf-8")
+        reqs = [ln for ln in text.splitlines() if ln and ln[0].isalpha()]
+        assert all("==" in ln and ln.rstrip().endswith("\\") for ln in reqs), path  # pinned, hashes follow
+    assert set(core) <= set(full)
+    assert all(core[n] == full[n] for n in core), "core.txt must use the pins of lock.txt"
+    for name in ("rerun-sdk", "eclipse-zenoh", "textual", "dask", "pytest", "setuptools"):
+        assert name in full
+    for name in ("rerun-sdk", "eclipse-zenoh", "textual", "pygame", "dask", "distributed"):
+        assert name not in core, f"{name} is an optional part, not core"
+
+
+def test_rerun_sdk_is_bounded_to_one_minor_release():
+    spec = next(s for s in PYPROJECT["project"]["optional-dependencies"]["replay"] if s.startswith("rerun-sdk"))
+    assert ">=" in spec and "<" in spec
