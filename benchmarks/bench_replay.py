@@ -75,7 +75,7 @@ def bench_convert(path: Path, repeat: int, tmp: Path) -> None:
     med = [statistics.median(r[j] for r in rest) for j in range(4)]
     print(
         f"{path.name} ({run.n_ticks} ticks, {run.metadata.get('condition')}, "
-        f"{rp._display_of(run)[0]}): {first[4] / 1e6:.1f} MB .rrd"
+        f"{rp.display_of(run)[0]}): {first[4] / 1e6:.1f} MB .rrd"
     )
     print(
         f"  first conversion: total {first[3]:.2f} s (read {first[0]:.3f}, send {first[1]:.3f}, flush {first[2]:.3f})"

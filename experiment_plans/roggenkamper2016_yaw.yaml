@@ -8,11 +8,11 @@ description: >
 seed: 2016
 
 conditions:                       # Table 1
-  C0: {display: compensatory, motion: {gain: 0.0}, description: "no motion"}
-  C1: {display: compensatory, motion: {gain: 0.5, break_frequency_rad_s: 0.5}, description: "low-fidelity motion"}
-  C2: {display: compensatory, motion: {gain: 1.0, break_frequency_rad_s: 0.5}, description: "high-fidelity motion"}
-  C3: {display: compensatory, motion: {gain: 1.0, break_frequency_rad_s: 0.0}, description: "perfect (one-to-one) motion"}
-  P0: {display: pursuit, motion: {gain: 0.0}, description: "pursuit display, no motion"}
+  C0: {display: compensatory, motion: {k_mf: 0.0}, description: "no motion"}
+  C1: {display: compensatory, motion: {k_mf: 0.5, break_frequency_rad_s: 0.5}, description: "low-fidelity motion"}
+  C2: {display: compensatory, motion: {k_mf: 1.0, break_frequency_rad_s: 0.5}, description: "high-fidelity motion"}
+  C3: {display: compensatory, motion: {k_mf: 1.0, break_frequency_rad_s: 0.0}, description: "perfect (one-to-one) motion"}
+  P0: {display: pursuit, motion: {k_mf: 0.0}, description: "pursuit display, no motion"}
 
 forcing:                          # Table 2; omega = n * 2 pi / 81.92 s; f_d as its effect on x
   disturbance:

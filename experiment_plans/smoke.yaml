@@ -7,8 +7,8 @@ description: Two-condition, short-run version of roggenkamper2016_yaw for demos 
 seed: 7
 
 conditions:
-  C0: {display: compensatory, motion: {gain: 0.0}, description: "no motion"}
-  C3: {display: compensatory, motion: {gain: 1.0, break_frequency_rad_s: 0.0}, description: "perfect (one-to-one) motion"}
+  C0: {display: compensatory, motion: {k_mf: 0.0}, description: "no motion"}
+  C3: {display: compensatory, motion: {k_mf: 1.0, break_frequency_rad_s: 0.0}, description: "perfect (one-to-one) motion"}
 
 forcing:                          # amplitudes and phases of Table 2 on the shorter base period
   disturbance:

@@ -107,7 +107,7 @@ class ConsoleApp(App):
             meas = f"{len(p.measurement_rms)}/{self.plan.training.measurement_runs}"
             table.add_row(
                 p.condition,
-                f"{cond.display} / K_mf {cond.motion.gain:g}",
+                f"{cond.display} / K_mf {cond.motion.k_mf:g}",
                 rms,
                 meas,
                 p.decision if p.training_done else "training",

@@ -29,18 +29,16 @@ from hoexp.montecarlo.compare import (
     r_squared,
 )
 from hoexp.montecarlo.report import Report, montecarlo, write_report
+from hoexp.montecarlo.runner import StudyRun, load_results, run_study
 from hoexp.montecarlo.simulate import WindowSignals, realization_seed, simulate_block, with_kc
 from hoexp.montecarlo.study import (
     DEFAULT_F_NS,
     SELECTED_C,
-    StudyRun,
     StudySpec,
-    load_results,
     make_spec,
     missing_realizations,
     result_path,
     run_block,
-    run_study,
 )
 from hoexp.montecarlo.summary import Curve, curves
 

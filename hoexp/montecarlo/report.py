@@ -26,7 +26,8 @@ from hoexp.montecarlo.compare import (
     write_r2,
 )
 from hoexp.montecarlo.figures import fig9
-from hoexp.montecarlo.study import StudyRun, StudySpec, load_results, run_study
+from hoexp.montecarlo.runner import StudyRun, load_results, run_study
+from hoexp.montecarlo.study import StudySpec
 from hoexp.montecarlo.summary import (
     critical_c_quartiles,
     curves,
@@ -109,7 +110,7 @@ def montecarlo(
     experiment_paths : sequence of path, optional
         Recorded sessions to compare with (``--experiment``).
     client, scheduler, n_workers, progress, on_result
-        As for :func:`hoexp.montecarlo.study.run_study`; one client serves the study and the
+        As for :func:`hoexp.montecarlo.runner.run_study`; one client serves the study and the
         experiment. ``n_workers=0`` runs everything in this process.
 
     Returns

@@ -66,7 +66,7 @@ def curves(results: list[dict]) -> dict[tuple[str, float], Curve]:
 def read_folder(out, seed: int | None = None) -> list[dict]:
     """Every stored result of a study folder (optionally of one seed), sorted like a study's.
 
-    Unlike :func:`hoexp.montecarlo.study.load_results` this needs no :class:`StudySpec`:
+    Unlike :func:`hoexp.montecarlo.runner.load_results` this needs no :class:`StudySpec`:
     handy to compare finished studies (e.g. two values of Kc) after the fact.
     """
     pattern = f"r*_s{int(seed)}.json" if seed is not None else "r*_s*.json"

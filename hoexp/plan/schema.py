@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import AliasChoices, BaseModel, ConfigDict, Field, model_validator
 
 from hoexp.errors import PlanError
 from hoexp.plan.design import latin_square_problems, williams_design
@@ -34,18 +34,20 @@ class _Strict(BaseModel):
 
 
 class Motion(_Strict):
-    """Washout motion filter H_mf(s) = gain * s / (s + break_frequency_rad_s) (paper Eq. 10).
+    """Washout motion filter H_mf(s) = K_mf * s / (s + omega_mf) (paper Eq. 10, Table 1).
 
-    ``gain = 0`` means no motion; ``break_frequency_rad_s = 0`` means one-to-one motion.
+    ``k_mf = 0`` means no motion; ``break_frequency_rad_s = 0`` means one-to-one motion.
     """
 
-    gain: NonNegFloat = 0.0
+    k_mf: NonNegFloat = Field(0.0, validation_alias=AliasChoices("k_mf", "gain"))
+    """Motion filter gain K_mf, - (plans written before 0.2 call it ``gain``)."""
     break_frequency_rad_s: NonNegFloat | None = None
+    """Motion filter break frequency omega_mf, rad/s."""
 
     @model_validator(mode="after")
     def _needs_break_frequency(self) -> Motion:
-        if self.gain > 0 and self.break_frequency_rad_s is None:
-            raise ValueError("break_frequency_rad_s is required when gain > 0 (0 means one-to-one motion)")
+        if self.k_mf > 0 and self.break_frequency_rad_s is None:
+            raise ValueError("break_frequency_rad_s is required when k_mf > 0 (0 means one-to-one motion)")
         return self
 
     @property
@@ -63,7 +65,7 @@ class Condition(_Strict):
     @property
     def has_motion(self) -> bool:
         """True if the platform moves in this condition (washout gain K_mf > 0)."""
-        return self.motion.gain > 0
+        return self.motion.k_mf > 0
 
 
 class Sinusoid(_Strict):

@@ -68,7 +68,7 @@ def loop_responses(plan: Plan, condition: str, omega_rad_s) -> LoopResponses:
     if pilot.has_output_response:
         h_px = pilot.delay_x.frequency_response(w, dt) * pilot.output_response.frequency_response(w, dt)[:, 0, 0]
         if cond.has_motion:
-            washout = Washout(cond.motion.gain, cond.motion.omega_mf_rad_s, dt)
+            washout = Washout(cond.motion.k_mf, cond.motion.omega_mf_rad_s, dt)
             rate = plan.controlled_element.gain_kc * washout.frequency_response(w, dt)[:, 1, 0]
             r = rate * PlatformModel(plan.platform, dt).observed_rate_response(w, dt)
         elif cond.display == "pursuit":

@@ -72,7 +72,7 @@ class TrackingLoop:
         self._f_d_input = forcing.disturbance_input(plan).sample(ticks)
         self.element = ControlledElement(plan.controlled_element.gain_kc, self.dt_s, batch)
         motion = self.condition.motion
-        self.washout = Washout(motion.gain, motion.omega_mf_rad_s, self.dt_s, batch)
+        self.washout = Washout(motion.k_mf, motion.omega_mf_rad_s, self.dt_s, batch)
         self._stick = plan.stick
         self.reset()
 

@@ -43,7 +43,7 @@ class Washout(DiscreteLTI):
     The filter is driven by the controlled element's acceleration a = Kc v (held over the
     tick), integrated twice, so that yaw, rate and acceleration of the motion setpoint are
     exact: with the element starting at rest, yaw = H_mf(s) x, rate = s H_mf(s) x and
-    acceleration = s^2 H_mf(s) x. ``k_mf = 0`` (the plan's ``motion.gain``) gives no motion, ``omega_mf_rad_s = 0``
+    acceleration = s^2 H_mf(s) x. ``k_mf = 0`` gives no motion, ``omega_mf_rad_s = 0``
     one-to-one motion (yaw = K_mf x).
 
     Parameters

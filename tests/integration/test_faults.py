@@ -37,13 +37,15 @@ def test_platform_killed_and_restarted_mid_session(tmp_path, short_plan):
     target = tmp_path / "rec/rt_short/1/C3/training-01.mcap"
 
     def killer():
-        while not target.exists():
+        while not target.exists() and not done.is_set():
             time.sleep(0.01)
-        time.sleep(1.0)
+        if done.wait(1.0):
+            return
         procs[0].kill()
         procs[0].wait()
         procs.append(_platform(short_plan, endpoint))  # restarted at once; the next run waits for it
 
+    done = threading.Event()
     t = threading.Thread(target=killer, daemon=True)
     t.start()
     lines = []
@@ -58,8 +60,11 @@ def test_platform_killed_and_restarted_mid_session(tmp_path, short_plan):
             log=lines.append,
         )
     finally:
+        done.set()
+        t.join(30)  # a restart in progress finishes, so no platform process outlives the test
         for p in procs:
             p.kill()
+            p.wait()
         zs.close()
     text = "\n".join(lines)
     assert "training-01      RMS" in text and "[invalid:" in text

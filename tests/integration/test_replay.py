@@ -14,10 +14,12 @@ import numpy as np
 import pytest
 import rerun.chunk as rrc
 
+from hoexp.cli.replay import add_parsers as add_replay_command
+from hoexp.cli.replay import cmd_replay
 from hoexp.errors import HoexpError, RecordingError
 from hoexp.recording import expand_paths, read_run
 from hoexp.replay.log import APPLICATION_ID, SIGNALS, TIMELINE, recording_id_for
-from hoexp.replay.viewer import add_replay_command, check_viewer, cmd_replay, convert, replay
+from hoexp.replay.viewer import check_viewer, convert, replay
 
 DISPLAY_ENTITIES = {
     "compensatory": ["/display/e/bar", "/display/e/off_scale"],
@@ -136,10 +138,10 @@ def test_pursuit_display_markers(run_file, tmp_path):
 
 
 def test_off_scale_and_nan_values():
-    from hoexp.replay import log as rp
+    from hoexp.replay.display import _off_scale, display_geometry
 
-    geom = rp.display_geometry("compensatory", 10.0)
-    pts, shown = rp._off_scale(geom, np.array([0.0, 12.0, -15.0, np.nan]), geom.y_centre)
+    geom = display_geometry("compensatory", 10.0)
+    pts, shown = _off_scale(geom, np.array([0.0, 12.0, -15.0, np.nan]), geom.y_centre)
     assert shown.tolist() == [False, True, True, False]
     assert pts[1, 1, 0] > geom.column(np.array([10.0]))[0] > geom.centre_px  # right arrow beyond the end
     assert pts[2, 1, 0] < geom.column(np.array([-10.0]))[0]

@@ -14,7 +14,7 @@ from hoexp.plan.design import carryover_counts, is_latin_square, latin_square_pr
 def test_paper_plan_holds_tables_1_to_4(paper_plan):
     p = paper_plan
     assert list(p.conditions) == ["C0", "C1", "C2", "C3", "P0"]
-    assert p.conditions["C1"].motion.gain == 0.5 and p.conditions["C1"].motion.break_frequency_rad_s == 0.5
+    assert p.conditions["C1"].motion.k_mf == 0.5 and p.conditions["C1"].motion.break_frequency_rad_s == 0.5
     assert p.conditions["C3"].motion.omega_mf_rad_s == 0.0 and p.conditions["P0"].display == "pursuit"
     # Table 2: frequencies are n * 2 pi / 81.92 to the table's three decimals.
     for s in p.forcing.disturbance + p.forcing.target:
@@ -51,7 +51,7 @@ def _mutated(**changes):
     "path,value,expect",
     [
         ("conditions/C0/display", "sideways", ["conditions.C0.display", "sideways", "compensatory", "pursuit"]),
-        ("conditions/C3/motion/gain", -1.0, ["conditions.C3.motion.gain", "-1.0", "greater than or equal to 0"]),
+        ("conditions/C3/motion/k_mf", -1.0, ["conditions.C3.motion.k_mf", "-1.0", "greater than or equal to 0"]),
         ("forcing/target/0/n", 1, ["share", "n = [1]"]),
         ("forcing/target/1/n", 2.5, ["forcing.target[1].n", "2.5", "integer"]),
         ("forcing/target/1/omega_rad_s", 1.0, ["forcing.target[1].omega_rad_s = 1.0", "n * 2 pi / T_m"]),
@@ -131,3 +131,14 @@ def test_williams_design_used_without_latin_square():
     rows = williams_design(list(plan.conditions))
     assert plan.condition_order("s0") == rows[0]
     assert plan.condition_order("s11") == rows[11 % len(rows)]
+
+
+def test_washout_gain_is_k_mf_and_the_old_key_still_loads():
+    from hoexp.plan import parse_plan
+
+    text = (PLANS / "smoke.yaml").read_text()
+    assert "motion: {k_mf: 1.0" in text
+    old = parse_plan(text.replace("motion: {k_mf:", "motion: {gain:"), source="old.yaml")
+    new = parse_plan(text, source="new.yaml")
+    assert old.conditions["C3"].motion.k_mf == new.conditions["C3"].motion.k_mf == 1.0
+    assert old.conditions["C3"].model_dump()["motion"] == {"k_mf": 1.0, "break_frequency_rad_s": 0.0}
