@@ -1,4 +1,4 @@
-"""Figures of the Monte Carlo study (matplotlib, Agg backend, PNG).
+"""Figures of the Monte Carlo study (matplotlib figures drawn without pyplot, PNG).
 
 * :func:`fig9`: one panel per condition, one curve per F_n (percentage of realizations whose
   selected model has an output response versus c), the experiment curve in thick gray, as the
@@ -11,11 +11,9 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib import colormaps
+from matplotlib.figure import Figure
 
 from hoexp.montecarlo.summary import Curve
 
@@ -38,7 +36,8 @@ def _x_max(curves) -> float:
 def _panels(n: int):
     cols = min(n, 3)
     rows = math.ceil(n / cols)
-    fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 3.3 * rows), dpi=110, squeeze=False)
+    fig = Figure(figsize=(4.2 * cols, 3.3 * rows), dpi=110)
+    axes = fig.subplots(rows, cols, squeeze=False)
     for ax in axes.flat[n:]:
         ax.set_axis_off()
     return fig, list(axes.flat[:n])
@@ -55,7 +54,7 @@ def _legend(fig, axes) -> None:
 
 
 def _fn_colors(f_ns):
-    cmap = plt.get_cmap("viridis")
+    cmap = colormaps["viridis"]
     return {f: cmap(0.9 * i / max(len(f_ns) - 1, 1)) for i, f in enumerate(f_ns)}
 
 
@@ -115,7 +114,6 @@ def fig9(
     fig.suptitle(head + (f" (Kc = {kc:g}, {n} realizations per curve)" if kc is not None else ""), fontsize=10)
     fig.tight_layout(rect=(0, 0.0, 1, 0.96))
     fig.savefig(path)
-    plt.close(fig)
     return Path(path)
 
 
@@ -173,5 +171,4 @@ def fig9_kc(
     fig.suptitle(title or "Selection curves at different controlled-element gains Kc", fontsize=10)
     fig.tight_layout(rect=(0, 0, 1, 0.96))
     fig.savefig(path)
-    plt.close(fig)
     return Path(path)

@@ -1,4 +1,4 @@
-"""The paper's figures from analysis results (matplotlib, Agg backend, PNG files).
+"""The paper's figures from analysis results (matplotlib figures drawn without pyplot, PNG files).
 
 * Fig. 6a: fraction of selected models with an output response H_px versus c, per condition.
 * Fig. 6b: VAF of the selected model versus c, per condition.
@@ -13,11 +13,8 @@ from __future__ import annotations
 from collections import defaultdict
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.figure import Figure
 
 from hoexp.analysis.arx import ArxModel  # noqa: E402
 
@@ -47,7 +44,8 @@ def output_response_fraction(results: list[dict]) -> dict[str, tuple[np.ndarray,
 
 def _versus_c(curves: dict, path: Path, ylabel: str, title: str, ylim=None) -> Path:
     """One line per condition of (c, value) curves: the layout of Figs. 6a and 6b."""
-    fig, ax = plt.subplots(figsize=(6.4, 4.0), dpi=120)
+    fig = Figure(figsize=(6.4, 4.0), dpi=120)
+    ax = fig.subplots()
     for label, (cond, c, values) in curves.items():
         ax.plot(c, values, label=label, color=_color(cond), lw=1.8)
     ax.set_xlabel("c, -")
@@ -59,7 +57,6 @@ def _versus_c(curves: dict, path: Path, ylabel: str, title: str, ylim=None) -> P
     ax.set_title(title)
     fig.tight_layout()
     fig.savefig(path)
-    plt.close(fig)
     return path
 
 
@@ -107,7 +104,8 @@ def fig7(result: dict, path: Path, c_values=None, title: str = "") -> Path:
     fs = result["fs_hz"]
     chosen = [s for s in result["selected"] if c_values is None or s["c"] in c_values][:4]
     w = np.geomspace(0.2, min(30.0, 0.95 * np.pi * fs), 400)
-    fig, axes = plt.subplots(2, 2, figsize=(9, 6), dpi=110, sharex=True)
+    fig = Figure(figsize=(9, 6), dpi=110)
+    axes = fig.subplots(2, 2, sharex=True)
     for s in chosen:
         h_pe, h_px = _model(s, fs).frequency_response(w)
         label = f"c = {s['c']:g}: ({s['n_a']},{s['n_be']},{s['n_bx']},{s['n_ke']},{s['n_kx']}), VAF {s['VAF']:.1f}%"
@@ -134,7 +132,6 @@ def fig7(result: dict, path: Path, c_values=None, title: str = "") -> Path:
     fig.suptitle(title or f"Fig. 7: subject {result.get('subject')}, {result.get('condition')}")
     fig.tight_layout()
     fig.savefig(path)
-    plt.close(fig)
     return path
 
 
@@ -147,7 +144,8 @@ def fig8b(results: list[dict], path: Path, title: str = "") -> Path:
         vals = [r["critical_c"] for r in items]
         data.append([top if v == "inf" else (np.nan if v is None else float(v)) for v in vals])
         labels.append(cond)
-    fig, ax = plt.subplots(figsize=(6.4, 4.0), dpi=120)
+    fig = Figure(figsize=(6.4, 4.0), dpi=120)
+    ax = fig.subplots()
     if data:
         ax.boxplot(data, whis=(0, 100))
         ax.set_xticks(range(1, len(labels) + 1), labels)
@@ -158,5 +156,4 @@ def fig8b(results: list[dict], path: Path, title: str = "") -> Path:
     ax.set_title(title or "Fig. 8b: critical c per condition")
     fig.tight_layout()
     fig.savefig(path)
-    plt.close(fig)
     return path
