@@ -74,7 +74,10 @@ def headless_session(
     f_n = plan.simulated_pilot.remnant.f_n if f_n is None else f_n
     if not 0 <= f_n < 1:
         raise HoexpError(f"--f-n {f_n}: F_n must lie in [0, 1)")
-    k_n = {c: remnant_gain(plan, c, f_n) for c in plan.conditions}
+    try:
+        k_n = {c: remnant_gain(plan, c, f_n) for c in plan.conditions}
+    except ValueError as exc:  # an F_n the loop cannot reach
+        raise HoexpError(f"--f-n {f_n}: {exc}") from None
     if make_platform is None:
 
         def make_platform(c):

@@ -61,10 +61,72 @@ def format_validation_error(source: str, err: ValidationError, data) -> str:
     return head + ("\n  " + "\n  ".join(lines) if lines else "")
 
 
+MAX_PLAN_BYTES = 1 << 20
+"""Largest plan file read (the paper's plan is about 5 kB)."""
+MAX_YAML_DEPTH = 32
+"""Deepest nesting of YAML collections in a plan (the schema needs 5)."""
+MAX_YAML_NODES = 100_000
+"""Most YAML nodes after aliases are expanded (the paper's plan has about 900)."""
+
+
+class _BoundedLoader(yaml.SafeLoader):
+    """PyYAML's safe loader with limits on nesting and on the size aliases expand to.
+
+    An alias bomb (each level a list of aliases to the one before) is small as text and as a
+    node graph but grows exponentially when walked; :meth:`compose_document` counts the nodes
+    it would expand to, with each shared node counted once per use, and refuses past
+    :data:`MAX_YAML_NODES`. Nesting deeper than :data:`MAX_YAML_DEPTH` is refused while
+    composing, before the recursive composer can run out of stack.
+    """
+
+    _depth = 0
+
+    def compose_node(self, parent, index):
+        self._depth += 1
+        try:
+            if self._depth > MAX_YAML_DEPTH:
+                mark = self.peek_event().start_mark
+                raise yaml.YAMLError(f"nested deeper than {MAX_YAML_DEPTH} levels at line {mark.line + 1}")
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
+
+    def compose_document(self):
+        node = super().compose_document()
+        sizes: dict[int, int] = {}
+
+        def expanded(n) -> int:
+            if id(n) in sizes:
+                return sizes[id(n)]
+            sizes[id(n)] = 1  # a cycle counts once
+            if isinstance(n, yaml.SequenceNode):
+                total = 1 + sum(expanded(c) for c in n.value)
+            elif isinstance(n, yaml.MappingNode):
+                total = 1 + sum(expanded(k) + expanded(v) for k, v in n.value)
+            else:
+                total = 1
+            sizes[id(n)] = total
+            if total > MAX_YAML_NODES:
+                raise yaml.YAMLError(f"expands to more than {MAX_YAML_NODES:,} values (an alias bomb?)")
+            return total
+
+        if node is not None:
+            expanded(node)
+        return node
+
+
 def parse_plan(text: str, source: str = "<plan>", default_name: str | None = None) -> Plan:
-    """Parse and validate a plan from YAML text; raises :class:`PlanError` with one clear message."""
+    """Parse and validate a plan from YAML text; raises :class:`PlanError` with one clear message.
+
+    The text may be at most :data:`MAX_PLAN_BYTES` long, nest at most :data:`MAX_YAML_DEPTH`
+    levels and expand (aliases included) to at most :data:`MAX_YAML_NODES` values.
+    """
+    if len(text) > MAX_PLAN_BYTES:
+        raise PlanError(f"{source}: {len(text):,} characters is too long for a plan (at most {MAX_PLAN_BYTES:,})")
     try:
-        data = yaml.safe_load(text)
+        data = yaml.load(text, Loader=_BoundedLoader)  # noqa: S506  (a SafeLoader subclass)
+    except RecursionError:
+        raise PlanError(f"{source}: not valid YAML: nested too deeply") from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""

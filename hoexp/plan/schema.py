@@ -24,6 +24,14 @@ from hoexp.plan.names import SAFE_NAME
 """Names that become folder names (plan, subject, condition): no separators, no dots first."""
 
 SafeName = Annotated[str, Field(pattern=SAFE_NAME.pattern)]
+MAX_SINES = 50
+"""Sinusoids per forcing function (the paper uses 10)."""
+MAX_RUNS = 50
+"""Training or measurement runs per condition (the paper: about 10 in all)."""
+MAX_ORDER = 30
+"""Highest ARX order or delay in a grid (the paper's grid goes to 12)."""
+MAX_GRID_MODELS = 1_000_000
+"""ARX models per identification (the paper's grid: 43,680)."""
 PositiveFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
 NonNegFloat = Annotated[float, Field(ge=0, allow_inf_nan=False)]
 FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
@@ -81,18 +89,20 @@ class Sinusoid(_Strict):
 class Forcing(_Strict):
     """The target f_t and disturbance f_d multisines; f_d is given as its effect on the output x."""
 
-    target: Annotated[list[Sinusoid], Field(min_length=1)]
-    disturbance: Annotated[list[Sinusoid], Field(min_length=1)]
+    target: Annotated[list[Sinusoid], Field(min_length=1, max_length=MAX_SINES)]
+    disturbance: Annotated[list[Sinusoid], Field(min_length=1, max_length=MAX_SINES)]
 
 
 class Timing(_Strict):
     """Run timing. The forcing-function base period is the measurement window."""
 
-    tick_rate_hz: PositiveFloat = 100.0
-    measurement_window_s: PositiveFloat = 81.92
-    run_in_s: NonNegFloat = 8.0
-    fade_in_s: NonNegFloat = 0.0
-    fade_out_s: NonNegFloat = 0.0
+    tick_rate_hz: Annotated[float, Field(ge=10, le=1000, allow_inf_nan=False)] = 100.0
+    """Tick rate, Hz (10-1000)."""
+    measurement_window_s: Annotated[float, Field(gt=0, le=600, allow_inf_nan=False)] = 81.92
+    """Measurement window T_m, s (at most 10 minutes)."""
+    run_in_s: Annotated[float, Field(ge=0, le=120, allow_inf_nan=False)] = 8.0
+    fade_in_s: Annotated[float, Field(ge=0, le=120, allow_inf_nan=False)] = 0.0
+    fade_out_s: Annotated[float, Field(ge=0, le=120, allow_inf_nan=False)] = 0.0
 
     @model_validator(mode="after")
     def _whole_ticks(self) -> Timing:
@@ -171,7 +181,7 @@ class Platform(_Strict):
 class Design(_Strict):
     """Subjects and their condition orders. Without ``latin_square`` a Williams design is used."""
 
-    subjects: Annotated[list[SafeName], Field(min_length=1)]
+    subjects: Annotated[list[SafeName], Field(min_length=1, max_length=1000)]
     latin_square: list[list[str]] | None = None
 
 
@@ -180,11 +190,11 @@ class Training(_Strict):
     lies within `max_relative_spread` of their mean ((max - min) / mean), after at least
     `min_runs` and at most `max_runs` runs; then `measurement_runs` measurement runs."""
 
-    min_runs: Annotated[int, Field(ge=0, strict=True)] = 2
-    max_runs: Annotated[int, Field(ge=0, strict=True)] = 8
-    consistency_runs: Annotated[int, Field(ge=1, strict=True)] = 3
+    min_runs: Annotated[int, Field(ge=0, le=MAX_RUNS, strict=True)] = 2
+    max_runs: Annotated[int, Field(ge=0, le=MAX_RUNS, strict=True)] = 8
+    consistency_runs: Annotated[int, Field(ge=1, le=MAX_RUNS, strict=True)] = 3
     max_relative_spread: PositiveFloat = 0.10
-    measurement_runs: Annotated[int, Field(ge=1, strict=True)] = 5
+    measurement_runs: Annotated[int, Field(ge=1, le=MAX_RUNS, strict=True)] = 5
 
     @model_validator(mode="after")
     def _ordered(self) -> Training:
@@ -221,8 +231,8 @@ class SimulatedPilot(_Strict):
 class Range(_Strict):
     """An inclusive integer range [low, high]."""
 
-    low: Annotated[int, Field(ge=0, strict=True)]
-    high: Annotated[int, Field(ge=0, strict=True)]
+    low: Annotated[int, Field(ge=0, le=MAX_ORDER, strict=True)]
+    high: Annotated[int, Field(ge=0, le=MAX_ORDER, strict=True)]
 
     @model_validator(mode="before")
     @classmethod
@@ -247,11 +257,29 @@ class AnalysisGrid(_Strict):
     n_bx: Range = Range(low=0, high=5)
     n_kx: Range = Range(low=0, high=9)
 
+    @model_validator(mode="after")
+    def _bounded(self) -> AnalysisGrid:
+        size = math.prod(r.high - r.low + 1 for r in (self.n_a, self.n_be, self.n_ke, self.n_bx, self.n_kx))
+        if size > MAX_GRID_MODELS:
+            raise ValueError(
+                f"the grid has {size:,} order combinations; at most {MAX_GRID_MODELS:,} are allowed "
+                "(the paper's grid has 43,680 models)"
+            )
+        return self
+
 
 class Analysis(_Strict):
-    resample_hz: PositiveFloat = 25.0
+    resample_hz: Annotated[float, Field(gt=0, le=250, allow_inf_nan=False)] = 25.0
     grid: AnalysisGrid = AnalysisGrid()
-    c_values: Annotated[list[PositiveFloat], Field(min_length=1)] = [1.0, 3.0, 5.0, 10.0, 20.0, 30.0, 50.0]
+    c_values: Annotated[list[PositiveFloat], Field(min_length=1, max_length=100)] = [
+        1.0,
+        3.0,
+        5.0,
+        10.0,
+        20.0,
+        30.0,
+        50.0,
+    ]
     """The penalties c at which reports tabulate the selected model (the full sweep is always kept)."""
     report_c: PositiveFloat = 5.0
     """The c at which one-line summaries (``hoexp demo``) state the selected model; the paper's

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from hoexp.errors import HoexpError
 from hoexp.experiment.run import RunSpec, execute_run
 from hoexp.experiment.session import NextRun
 from hoexp.plan import Plan
@@ -48,7 +49,11 @@ def make_source(plan: Plan, condition: str, opts: StationOptions, seed_f_n: floa
         from hoexp.sim.closed_loop import remnant_gain
         from hoexp.sim.sources import ModelPilotSource
 
-        return ModelPilotSource(plan, condition, k_n=remnant_gain(plan, condition, seed_f_n))
+        try:
+            k_n = remnant_gain(plan, condition, seed_f_n)
+        except ValueError as exc:  # an F_n the loop cannot reach
+            raise HoexpError(f"--f-n {seed_f_n}: {exc}") from None
+        return ModelPilotSource(plan, condition, k_n=k_n)
     from hoexp.station import stick
 
     if opts.pilot == "joystick":
