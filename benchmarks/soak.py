@@ -58,7 +58,18 @@ def main() -> None:
             text=True,
         )
         service = subprocess.Popen(
-            [sys.executable, "-m", "hoexp", "analysis-service", "--out", f"{tmp}/live", "--endpoint", endpoint],
+            [
+                sys.executable,
+                "-m",
+                "hoexp",
+                "analysis-service",
+                "--out",
+                f"{tmp}/live",
+                "--recordings",
+                f"{tmp}/rec",
+                "--endpoint",
+                endpoint,
+            ],
             stdout=subprocess.PIPE,
             text=True,
         )

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from hoexp.cli.common import parse_c_values, parse_grid, serve, zenoh_args
+from hoexp.errors import HoexpError
 
 GRID_HELP = (
     "ARX order grid, e.g. 'n_a=1-7,n_be=1-8,n_ke=0-12,n_bx=0-5,n_kx=0-9' "
@@ -34,10 +35,12 @@ def add_parsers(sub) -> None:
     p.add_argument("--c", default=None, help="c values of the summary, e.g. 1,3,5,10 (default: the plan's)")
     p.add_argument(
         "--recordings",
-        default=None,
-        help="also analyse completed measurement runs under this folder that have no result yet "
-        "(catches up after a restart)",
+        required=True,
+        metavar="ROOT",
+        help="the recordings root: announced files are read only inside it; completed measurement runs "
+        "under it without a result are analysed at start (catches up after a restart)",
     )
+    p.add_argument("--no-catch-up", action="store_true", help="do not scan ROOT for unanalysed runs at start")
     p.set_defaults(func=cmd_analysis_service, extra="station")
 
 
@@ -65,7 +68,9 @@ def cmd_analysis_service(args) -> int:
     from hoexp.reports.service import AnalysisService
 
     grid, c_values = parse_grid(args.grid), parse_c_values(args.c)
-    recordings = Path(args.recordings) if args.recordings else None
+    recordings = Path(args.recordings)
+    if not recordings.is_dir():
+        raise HoexpError(f"--recordings {recordings}: no such folder (the service reads recordings only inside it)")
     return serve(
         args,
         lambda z: AnalysisService(
@@ -76,6 +81,7 @@ def cmd_analysis_service(args) -> int:
             c_values=c_values,
             log=lambda m: print(m, flush=True),
             recordings=recordings,
+            catch_up=not args.no_catch_up,
         ),
         f"analysis service ready: station {args.station}, reports in {Path(args.out).resolve()}",
     )

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from typing import Protocol
+
 from hoexp.errors import HoexpError
 
 __all__ = ["run_options", "zenoh_args", "parse_grid", "parse_c_values", "serve", "plan_arg", "live_view"]
@@ -111,8 +114,20 @@ def parse_c_values(text: str | None):
     return values
 
 
-def serve(args, start, ready: str) -> int:
-    """Open zenoh, start a service, print `ready`, run until SIGTERM or Ctrl-C, close cleanly."""
+class Service(Protocol):
+    """A long-running process's work (the platform stand-in, the analysis service)."""
+
+    def healthy(self) -> bool:
+        """False once its worker has died."""
+
+    def close(self) -> None:
+        """Stop and release everything."""
+
+
+def serve(args, start: Callable[[object], Service], ready: str) -> int:
+    """Open zenoh, start a service, print `ready`, run until SIGTERM or Ctrl-C, close cleanly.
+
+    Exits with status 1 if the service's worker dies, so that a supervisor restarts it."""
     import signal
     import threading
 
@@ -123,11 +138,15 @@ def serve(args, start, ready: str) -> int:
     session = open_session(args.endpoint, args.zenoh_config)
     service = start(session)
     print(ready, flush=True)
+    status = 0
     try:
         while not stop.wait(0.5):
-            pass
+            if not service.healthy():  # a dead worker: exit non-zero so a supervisor restarts us
+                print("hoexp: error: the service's worker stopped; exiting so that it can be restarted", flush=True)
+                status = 1
+                break
     except KeyboardInterrupt:
         pass
     service.close()
     session.close()
-    return 0
+    return status

@@ -321,7 +321,9 @@ def live_factory(target: str | None):
             return RerunLiveSink.for_spec(spec, connect=target)
         folder = Path(target)
         folder.mkdir(parents=True, exist_ok=True)
-        return RerunLiveSink.for_spec(spec, save=folder / f"{spec.subject}_{spec.condition}_{spec.run_id}.rrd")
+        return RerunLiveSink.for_spec(
+            spec, save=folder / f"{spec.plan.name}_{spec.subject}_{spec.condition}_{spec.run_id}.rrd"
+        )
 
     return make
 

@@ -68,7 +68,13 @@ def analyze_paths(
         raise HoexpError(f"{out}: cannot create the report folder ({exc})") from None
     files, skipped = measurement_runs(paths)
     if not files:
-        raise HoexpError("no completed measurement runs found in " + ", ".join(map(str, paths)))
+        why = "".join(f"\n  {f}: {reason}" for f, reason in skipped[:20])
+        more = f"\n  ... and {len(skipped) - 20} more" if len(skipped) > 20 else ""
+        raise HoexpError(
+            "no completed measurement runs found in "
+            + ", ".join(map(str, paths))
+            + (f"; skipped:{why}{more}" if skipped else " (no .mcap recordings there)")
+        )
     own = client is None
     client = client or dask_client(scheduler)
     try:
@@ -86,7 +92,7 @@ def analyze_paths(
             if status == "ok":
                 groups.append(value)
             else:
-                errors.append((f"{key[0]}/{key[1]}", value))
+                errors.append(("/".join(key), value))
     finally:
         if own:
             close_client(client)
@@ -105,9 +111,11 @@ def write_report(out: Path, runs: list[dict], groups: list[dict], *, json_files:
     """JSON per run and per group (unless `json_files` is False), the two tables and the figures."""
     if json_files:
         for r in runs:
-            write_json(out / "runs" / f"{safe_stem(r['subject'], r['condition'], r['run_id'])}.json", r)
+            write_json(
+                out / "runs" / f"{safe_stem(r.get('plan_name'), r['subject'], r['condition'], r['run_id'])}.json", r
+            )
         for g in groups:
-            write_json(out / "conditions" / f"{safe_stem(g['subject'], g['condition'])}.json", g)
+            write_json(out / "conditions" / f"{safe_stem(g.get('plan_name'), g['subject'], g['condition'])}.json", g)
     write_tables(out, runs, groups)
     basis = groups or runs
     if not basis:
@@ -119,4 +127,4 @@ def write_report(out: Path, runs: list[dict], groups: list[dict], *, json_files:
     for g in basis:
         if g["condition"] not in seen:
             seen.add(g["condition"])
-            figures.fig7(g, out / f"fig7_bode_{safe_stem(g['subject'], g['condition'])}.png")
+            figures.fig7(g, out / f"fig7_bode_{safe_stem(g.get('plan_name'), g['subject'], g['condition'])}.png")

@@ -212,13 +212,25 @@ def measurement_runs(paths) -> tuple[list[Path], list[tuple[Path, str]]]:
             skipped.append((p, f"not a completed run (status {end.get('status', 'unknown')})"))
         else:
             # A slot recorded again (the operator repeated it) counts once: its latest attempt.
-            parsed = parse_run_id(str(run.metadata.get("run_id", "")))
+            # The slot's identity includes the plan (name and fingerprint): runs of two plans never collapse.
+            md = run.metadata
+            parsed = parse_run_id(str(md.get("run_id", "")))
             kind, index, attempt = parsed if parsed else (str(p), 0, 1)
-            slot = (run.metadata.get("subject"), run.metadata.get("condition"), kind, index)
+            slot = (md.get("plan_name"), md.get("plan_sha256"), md.get("subject"), md.get("condition"), kind, index)
             if slot in latest:
-                older = latest[slot] if latest[slot][0] < attempt else (attempt, p)
-                skipped.append((older[1], "superseded by a later attempt at the same run"))
-                if latest[slot][0] > attempt:
+                held_attempt, held = latest[slot]
+                if held_attempt == attempt:  # two files of one run (a copy?): keep the first, name both
+                    skipped.append(
+                        (
+                            p,
+                            f"the same run (plan {md.get('plan_name')}, subject {md.get('subject')}, "
+                            f"{md.get('condition')}, {md.get('run_id')}) as {held}",
+                        )
+                    )
+                    continue
+                newer, older = ((attempt, p), held) if attempt > held_attempt else ((held_attempt, held), p)
+                skipped.append((older, f"superseded by a later attempt at the same run: {newer[1]}"))
+                if newer[1] is held:
                     continue
             latest[slot] = (attempt, p)
     keep = sorted(p for _, p in latest.values())
@@ -260,10 +272,11 @@ def write_tables(out: Path, runs: list[dict], groups: list[dict]) -> None:
                 w.writerow(row)
 
 
-def group_by_subject_condition(results: list[dict]) -> dict[tuple[str, str], list[str]]:
-    groups: dict[tuple[str, str], list[str]] = defaultdict(list)
+def group_by_subject_condition(results: list[dict]) -> dict[tuple[str, str, str], list[str]]:
+    """The files of each (plan, subject, condition): the runs averaged together."""
+    groups: dict[tuple[str, str, str], list[str]] = defaultdict(list)
     for r in results:
-        groups[(str(r["subject"]), str(r["condition"]))].append(r["file"])
+        groups[(str(r.get("plan_name")), str(r["subject"]), str(r["condition"]))].append(r["file"])
     return dict(sorted(groups.items()))
 
 

@@ -92,6 +92,10 @@ class PlatformServer:
             self.published += 1
             last_pub = perf()
 
+    def healthy(self) -> bool:
+        """True while the stepping thread runs."""
+        return self._thread.is_alive()
+
     def close(self) -> None:
         self._stop.set()
         self._wake.set()

@@ -91,5 +91,22 @@ def publish_json(session, key_expr: str, data: dict) -> None:
     session.put(key_expr, json.dumps(data, sort_keys=True).encode())
 
 
-def decode_json(sample) -> dict:
-    return json.loads(sample.payload.to_bytes().decode())
+MAX_JSON_BYTES = 64 * 1024
+"""Largest JSON message accepted from the network (announcements, status, summaries)."""
+
+
+def decode_json(sample, max_bytes: int = MAX_JSON_BYTES) -> dict:
+    """A JSON *object* from a zenoh sample; ValueError (saying why) for anything else.
+
+    Untrusted input: the payload is bounded to `max_bytes` and must decode to a JSON object.
+    """
+    raw = sample.payload.to_bytes()
+    if len(raw) > max_bytes:
+        raise ValueError(f"message of {len(raw):,} bytes is larger than the {max_bytes:,} allowed")
+    try:
+        value = json.loads(raw.decode("utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ValueError(f"not UTF-8 JSON ({exc})") from None
+    if not isinstance(value, dict):
+        raise ValueError(f"expected a JSON object, got {type(value).__name__}")
+    return value

@@ -69,6 +69,33 @@ def test_analyze_full_smoke_session(tmp_path):
     lines = (out / "runs.csv").read_text().splitlines()
     assert lines[0].startswith("subject,condition,run_id,rms_e_deg,file,critical_c,c1_orders")
     assert len(lines) == 5
-    for name in ("fig6a_output_response.png", "fig6b_vaf.png", "fig8b_critical_c.png", "fig7_bode_2_C3.png"):
+    for name in ("fig6a_output_response.png", "fig6b_vaf.png", "fig8b_critical_c.png", "fig7_bode_smoke_2_C3.png"):
         assert (out / name).stat().st_size > 10_000
     assert len(list((out / "runs").glob("*.json"))) == 4
+
+
+def test_runs_of_two_plans_never_collapse_and_copies_are_named(tmp_path):
+    """Issue 12: a smoke and a paper-plan-like run at the same subject/condition/run id both count;
+    a second file of the same run is skipped with both files named."""
+    import shutil
+
+    import yaml
+    from conftest import PLANS
+
+    from hoexp.reports.report import measurement_runs
+
+    other = yaml.safe_load((PLANS / "smoke.yaml").read_text())
+    other["name"] = "smoke_b"
+    plan_b = tmp_path / "smoke_b.yaml"
+    plan_b.write_text(yaml.safe_dump(other))
+    headless_session("smoke", "1", str(tmp_path / "rec"), log=lambda s: None)
+    headless_session(str(plan_b), "1", str(tmp_path / "rec"), log=lambda s: None)
+    files, skipped = measurement_runs([tmp_path / "rec"])
+    assert len(files) == 8 and not [s for s in skipped if "measurement" in str(s[0])]
+    copy = tmp_path / "copy" / "measurement-01.mcap"
+    copy.parent.mkdir()
+    shutil.copy(tmp_path / "rec/smoke/1/C3/measurement-01.mcap", copy)
+    files, skipped = measurement_runs([tmp_path / "rec", tmp_path / "copy"])
+    assert len(files) == 8
+    (why,) = [reason for f, reason in skipped if f == copy]
+    assert "the same run" in why and "rec/smoke/1/C3/measurement-01.mcap" in why

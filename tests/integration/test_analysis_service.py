@@ -5,6 +5,7 @@ import subprocess
 import sys
 import threading
 import time
+from pathlib import Path
 
 import pytest
 from conftest import free_port
@@ -19,7 +20,8 @@ def endpoint():
     return f"tcp/127.0.0.1:{free_port()}"
 
 
-def _start_service(endpoint, out):
+def _start_service(endpoint, out, recordings, *extra):
+    Path(recordings).mkdir(parents=True, exist_ok=True)
     proc = subprocess.Popen(
         [
             sys.executable,
@@ -28,22 +30,29 @@ def _start_service(endpoint, out):
             "analysis-service",
             "--out",
             str(out),
+            "--recordings",
+            str(recordings),
             "--endpoint",
             endpoint,
             "--grid",
             "n_a=1-4,n_be=1-4,n_ke=0-9,n_bx=0-3,n_kx=0-6",
+            *extra,
         ],
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
         text=True,
     )
-    line = proc.stdout.readline()
-    assert "analysis service ready" in line, line + (proc.stdout.read() if proc.poll() is not None else "")
+    lines = []
+    while len(lines) < 3 and not any("analysis service ready" in line for line in lines):
+        lines.append(proc.stdout.readline())  # the catch-up line (if any), then ready
+    assert "analysis service ready" in lines[-1], "".join(lines) + (
+        proc.stdout.read() if proc.poll() is not None else ""
+    )
     return proc
 
 
 def test_service_summarises_a_recorded_run_within_seconds(tmp_path, endpoint):
-    proc = _start_service(endpoint, tmp_path / "live")
+    proc = _start_service(endpoint, tmp_path / "live", tmp_path / "rec")
     try:
         listener = open_session(endpoint)
         summaries, errors, closed_at = [], [], {}
@@ -80,7 +89,7 @@ def test_service_summarises_a_recorded_run_within_seconds(tmp_path, endpoint):
 
         # A truncated file gets an error event; the service carries on.
         bad = tmp_path / "rec" / "smoke" / "1" / "C0" / "measurement-01.mcap"
-        cut = tmp_path / "cut.mcap"
+        cut = tmp_path / "rec" / "cut.mcap"
         cut.write_bytes(bad.read_bytes()[:300])
         from hoexp.station.transport import publish_json
 
@@ -95,5 +104,69 @@ def test_service_summarises_a_recorded_run_within_seconds(tmp_path, endpoint):
         assert errors and "cut.mcap" in json.loads(errors[0])["error"]
         assert proc.poll() is None
     finally:
+        proc.terminate()
+        proc.wait(timeout=20)
+
+
+def test_service_is_confined_to_its_recordings_and_survives_bad_messages(tmp_path, endpoint):
+    """Issue 12's probes: paths out of the root, special files, forged files, wrong JSON."""
+    import os
+
+    rec, outside = tmp_path / "rec", tmp_path / "outside"
+    headless_session("smoke", "1", str(rec), log=lambda s: None)
+    good = rec / "smoke" / "1" / "C0" / "measurement-01.mcap"
+    outside.mkdir()
+    forged = outside / "forged.mcap"  # a real recording, but outside the root
+    forged.write_bytes(good.read_bytes())
+    os.mkfifo(rec / "fifo.mcap")
+    (rec / "etc.mcap").symlink_to("/etc/passwd")
+    (rec / "out.mcap").symlink_to(forged)
+    proc = _start_service(endpoint, tmp_path / "live", rec, "--no-catch-up")
+    listener = open_session(endpoint)
+    try:
+        errors, summaries = [], []
+        listener.declare_subscriber(
+            key("lab", "analysis", "error"), lambda s: errors.append(json.loads(s.payload.to_bytes()))
+        )
+        listener.declare_subscriber(key("lab", "analysis", "summary"), lambda s: summaries.append(s))
+        time.sleep(1.0)
+        topic = key("lab", "recording", "closed")
+        probes = [
+            {"path": "../../../../etc/passwd"},
+            {"path": "/etc/passwd"},
+            {"path": "/etc/no-such-file.mcap"},
+            {"path": "/proc/self/environ"},
+            {"path": str(forged)},
+            {"path": "fifo.mcap"},
+            {"path": "etc.mcap"},
+            {"path": "out.mcap"},
+            {"path": 42},
+        ]
+        for note in probes:
+            listener.put(topic, json.dumps(note).encode())
+        for raw in (b"[1, 2, 3]", b'"a string"', b"\xff\xfe", b"{" * 10, b"{" + b" " * (70 * 1024) + b"}"):
+            listener.put(topic, raw)
+        listener.put(topic, json.dumps({"path": str(good)}).encode())  # and a real one afterwards
+        deadline = time.monotonic() + 90
+        while (len(errors) < len(probes) + 5 or not summaries) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert proc.poll() is None, proc.stdout.read()
+        files = [json.loads(s.payload.to_bytes())["file"] for s in summaries]
+        assert len(summaries) == 1, files  # the real recording, after all the bad ones
+        assert len(errors) == len(probes) + 5 and not (tmp_path / "live" / "runs" / "forged.json").exists()
+        text = "\n".join(e["error"] for e in errors)
+        assert "root:" not in text and "PATH=" not in text  # nothing of /etc/passwd or the environment
+        by_path = {e["path"]: e["error"] for e in errors if e["path"]}
+        assert "outside the recordings folder" in by_path["/etc/passwd"]
+        assert by_path["/etc/passwd"].replace("/etc/passwd", "X") == by_path["/etc/no-such-file.mcap"].replace(
+            "/etc/no-such-file.mcap", "X"
+        )  # existing or not outside the root: the same answer
+        for p in (str(forged), "etc.mcap", "out.mcap", "../../../../etc/passwd"):
+            assert "outside the recordings folder" in by_path[p], by_path[p]
+        assert "not a regular file" in by_path["fifo.mcap"]
+        assert sum("bad announcement" in e["error"] for e in errors) == 6  # 42 + the five raw payloads
+        assert any("larger than" in e["error"] for e in errors)
+    finally:
+        listener.close()
         proc.terminate()
         proc.wait(timeout=20)

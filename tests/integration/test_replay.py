@@ -420,8 +420,8 @@ def test_session_streams_each_run_live_with_rerun_flag(tmp_path):
         "smoke", "2", str(tmp_path / "rec"), make_live=live_factory(str(tmp_path / "live")), log=lambda s: None
     )
     files = sorted((tmp_path / "live").glob("*.rrd"))
-    assert [f.name for f in files][:1] == ["2_C0_measurement-01.rrd"] and len(files) == 6
-    entities = _temporal(tmp_path / "live" / "2_C3_measurement-02.rrd")
+    assert [f.name for f in files][:1] == ["smoke_2_C0_measurement-01.rrd"] and len(files) == 6
+    entities = _temporal(tmp_path / "live" / "smoke_2_C3_measurement-02.rrd")
     run = read_run(tmp_path / "rec/smoke/2/C3/measurement-02.mcap")
     assert entities["/signals/e"]["rows"] == run.n_ticks
     assert max(entities["/signals/e"]["t"]) == pytest.approx(run.signals["t"][-1])
