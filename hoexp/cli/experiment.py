@@ -73,19 +73,23 @@ def cmd_session(args) -> int:
         from hoexp.station.transport import open_session
 
         zsession = open_session(args.endpoint, args.zenoh_config)
-    session, wall = station_session(
-        args.plan,
-        args.subject,
-        args.recordings,
-        clock=args.clock,
-        f_n=args.f_n,
-        speed=args.speed,
-        on_run_closed=announce,
-        platform=args.platform,
-        zenoh_session=zsession,
-        station=args.station,
-        make_live=live_view(args.rerun),
-    )
+    try:
+        session, wall = station_session(
+            args.plan,
+            args.subject,
+            args.recordings,
+            clock=args.clock,
+            f_n=args.f_n,
+            speed=args.speed,
+            on_run_closed=announce,
+            platform=args.platform,
+            zenoh_session=zsession,
+            station=args.station,
+            make_live=live_view(args.rerun),
+        )
+    finally:
+        if zsession is not None:  # zenoh's threads would keep the process alive after its work is done
+            zsession.close()
     print()
     print(session.summary())
     print(f"\nrecordings: {session.session_dir}")

@@ -55,9 +55,19 @@ def station_session(
                 link.require_alive()
             return link
 
-    return headless_session(
-        plan_arg, subject, recordings, make_clock=make_clock, clock_name=clock, make_platform=make_platform, **kwargs
-    )
+    try:
+        return headless_session(
+            plan_arg,
+            subject,
+            recordings,
+            make_clock=make_clock,
+            clock_name=clock,
+            make_platform=make_platform,
+            **kwargs,
+        )
+    finally:
+        if make_platform is not None:
+            link.close()  # its subscribers and liveliness watch
 
 
 def announcer(station: str, endpoint: str | None = None, config_file: str | None = None):

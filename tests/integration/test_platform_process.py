@@ -3,6 +3,7 @@
 import subprocess
 import sys
 import threading
+import time
 from pathlib import Path
 
 import numpy as np
@@ -93,3 +94,49 @@ def test_run_with_motion_refuses_to_start_without_platform(tmp_path):
     with pytest.raises(HoexpError, match="no motion platform is alive"):
         link.require_alive(0.5)
     session.close()
+
+
+def test_session_with_the_platform_process_exits_when_done(tmp_path, short_plan):
+    """Issue 12: `hoexp session --platform zenoh` used to hang in threading._shutdown after its
+    summary (and after the 'no platform alive' error) until killed."""
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    cmd = [
+        sys.executable,
+        "-m",
+        "hoexp",
+        "session",
+        str(short_plan),
+        "--subject",
+        "1",
+        "--recordings",
+        str(tmp_path / "rec"),
+        "--clock",
+        "realtime",
+        "--speed",
+        "4",
+        "--platform",
+        "zenoh",
+        "--endpoint",
+        endpoint,
+    ]
+    t0 = time.monotonic()
+    refused = subprocess.run(cmd, capture_output=True, text=True, timeout=60)  # no platform running
+    assert refused.returncode == 2 and "no motion platform is alive" in refused.stderr
+    assert time.monotonic() - t0 < 30
+    with subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True) as session:
+        time.sleep(0.5)  # the session is the router; the platform connects to it
+        platform = subprocess.Popen(
+            [sys.executable, "-m", "hoexp", "platform", str(short_plan), "--endpoint", endpoint],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+        )
+        try:
+            t0 = time.monotonic()
+            out, _ = session.communicate(timeout=120)
+            assert session.returncode == 0, out
+            assert "recordings:" in out
+            assert time.monotonic() - t0 < 90
+        finally:
+            platform.terminate()
+            platform.wait(timeout=20)
