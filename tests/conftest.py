@@ -41,6 +41,10 @@ def short_plan(tmp_path):
     data = yaml.safe_load((PLANS / "smoke.yaml").read_text())
     data["name"] = "rt_short"
     data["timing"] = {"tick_rate_hz": 100, "measurement_window_s": 2.56, "run_in_s": 1.0, "fade_in_s": 0.5}
+    # The smoke forcing on a 2.56 s base period is 8x faster: yaw rate up to ~70 deg/s and acceleration
+    # ~2700 deg/s^2 in C3, beyond the platform's safe defaults (60 deg/s, 500 deg/s^2), so this test
+    # plan gives its stand-in platform room (real plans stay far below: smoke C3 14 deg/s, 55 deg/s^2).
+    data["platform"] = {"delay_s": 0.030, "rate_limit_deg_s": 200.0, "acc_limit_deg_s2": 5000.0}
     data["training"] = {
         "min_runs": 1,
         "max_runs": 1,
@@ -51,3 +55,29 @@ def short_plan(tmp_path):
     path = tmp_path / "rt_short.yaml"
     path.write_text(yaml.safe_dump(data))
     return path
+
+
+@pytest.fixture()
+def station(short_plan):
+    """A real ``hoexp platform`` process on a fresh loopback endpoint and the loop's link to it."""
+    import subprocess
+    import sys
+
+    from hoexp.station.platform_link import PlatformLink
+    from hoexp.station.transport import open_session
+
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "hoexp", "platform", str(short_plan), "--endpoint", endpoint],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    assert "platform ready" in proc.stdout.readline()
+    session = open_session(endpoint)
+    link = PlatformLink(session, "lab", 0.01)
+    yield proc, link, endpoint
+    proc.kill()
+    proc.wait()
+    link.close()
+    session.close()

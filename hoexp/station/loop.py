@@ -139,7 +139,13 @@ def run_one(
     if opts.platform == "zenoh":
         from hoexp.station.platform_link import PlatformLink
 
-        link = PlatformLink(zsession, opts.station, plan.timing.dt_s, silence_timeout_s=plan.platform.silence_timeout_s)
+        link = PlatformLink(
+            zsession,
+            opts.station,
+            plan.timing.dt_s,
+            silence_timeout_s=plan.platform.silence_timeout_s,
+            follow_tolerance_deg=None if plan.platform.actuator else 0.01,
+        )
         if needs_motion:
             link.require_alive()
         platform = link

@@ -5,18 +5,25 @@ hexapod). Every setpoint it receives is applied `delay_s` of wall-clock time aft
 arrival, through the plan's optional actuator dynamics and travel limits, and the resulting
 state is published; without new setpoints the last state is re-published every tick, so the
 loop can tell a quiet platform from a dead one. It holds a liveliness token while it runs.
+It applies only what :class:`~hoexp.station.platform_guard.SetpointGuard` accepts (one run at
+a time, in sequence, finite, inside the limits), moves no faster than the limits allow
+(:func:`~hoexp.station.platform_guard.slew`), reports every rejection on
+``hoexp/<station>/platform/rejected`` and ramps to neutral when its run falls silent.
 
 :class:`PlatformLink` is the loop's side, with the same ``step(setpoint) -> state`` as the
 in-process :class:`~hoexp.platform.PlatformModel`: it publishes the setpoint and returns the
-newest state received, never waiting on the network. If the platform's token disappears or
-no state arrives for `silence_timeout_s`, the link ramps the setpoint to neutral over
-`ramp_s` and then ends the run (:class:`~hoexp.clock.StopRun`), which is recorded as invalid.
+newest state received, never waiting on the network. If the platform's token disappears, no
+state arrives for `silence_timeout_s`, or the reported states stop following this run's own
+setpoints (another run's token, or a yaw that is not the one sent for the tick it echoes), the
+link ramps the setpoint to neutral over `ramp_s` and then ends the run
+(:class:`~hoexp.sim.clock.StopRun`), which is recorded as invalid.
 """
 
 from __future__ import annotations
 
 import collections
 import math
+import os
 import threading
 import time
 
@@ -26,7 +33,8 @@ from hoexp.errors import HoexpError
 from hoexp.plan import Platform
 from hoexp.sim.clock import StopRun
 from hoexp.sim.platform import PlatformDynamics
-from hoexp.station.transport import MOTION, key
+from hoexp.station.platform_guard import Limits, SetpointGuard, neutral_ramp, slew
+from hoexp.station.transport import MOTION, key, publish_json
 
 
 def _fast_publisher(session, key_expr: str):
@@ -49,10 +57,19 @@ class PlatformServer:
         Heartbeat rate when no setpoints arrive (and the actuator's step rate).
     """
 
-    def __init__(self, session, station: str, config: Platform, tick_rate_hz: float = 100.0):
+    NO_RUN = bytes(16)
+    """The token in states published before any run's setpoint was applied."""
+
+    def __init__(self, session, station: str, config: Platform, tick_rate_hz: float = 100.0, *, ramp_s: float = 1.0):
         self.config = config
+        self.session, self.station = session, station
         self.period_s = 1.0 / tick_rate_hz
         self.dynamics = PlatformDynamics(config, self.period_s)
+        self.limits = Limits.of(config)
+        self.guard = SetpointGuard(self.limits)
+        self.ramp_n = max(1, round(ramp_s / self.period_s))
+        self._ramp: tuple[float, int] | None = None  # (yaw at the start, step) while returning to neutral
+        self.token = self.NO_RUN
         self._pending: collections.deque = collections.deque()
         self._wake = threading.Event()
         self._stop = threading.Event()
@@ -66,9 +83,28 @@ class PlatformServer:
         self._thread.start()
 
     def _on_setpoint(self, sample) -> None:
-        k, t, yaw, rate, acc = MOTION.unpack(sample.payload.to_bytes())
-        self._pending.append((time.perf_counter() + self.config.delay_s, k, t, yaw, rate, acc))
+        raw = sample.payload.to_bytes()
+        now = time.perf_counter()
+        if len(raw) != MOTION.size:
+            reason = f"setpoint of {len(raw)} bytes (expected {MOTION.size})"
+            self.guard.rejected[reason] = self.guard.rejected.get(reason, 0) + 1
+            self._reject(reason, None)
+            return
+        token, k, t, yaw, rate, acc = MOTION.unpack(raw)
+        reason = self.guard.check(token, k, yaw, rate, acc, now)
+        if reason is not None:
+            self._reject(reason, k)
+            return
+        self._pending.append((now + self.config.delay_s, token, k, t, yaw, rate, acc))
         self._wake.set()
+
+    def _reject(self, reason: str, k) -> None:
+        """Report a rejected setpoint (the first ten of each reason, then every hundredth)."""
+        n = self.guard.rejected.get(reason, 0)
+        if n <= 10 or n % 100 == 0:
+            publish_json(
+                self.session, key(self.station, "platform", "rejected"), {"reason": reason, "k": k, "count": n}
+            )
 
     def _run(self) -> None:
         perf = time.perf_counter
@@ -83,14 +119,27 @@ class PlatformServer:
             while perf() < due:  # spin the last millisecond: sleep overshoots
                 pass
             if self._pending and self._pending[0][0] <= perf():
-                _, k, t, yaw, rate, acc = self._pending.popleft()
-                self.state = self.dynamics.apply([[yaw, rate, acc]])[0]
-                self.k_applied, t_applied = k, t
+                _, token, k, t, yaw, rate, acc = self._pending.popleft()
+                self._ramp = None
+                target = self.dynamics.apply([[yaw, rate, acc]])[0]
+                self.state = slew(self.state, target, self.period_s, self.limits)
+                self.token, self.k_applied, t_applied = token, k, t
             else:
                 t_applied = math.nan
-            self._pub.put(MOTION.pack(self.k_applied, t_applied, *self.state))
+                self._return_when_silent()
+            self._pub.put(MOTION.pack(self.token, int(self.k_applied), t_applied, *self.state))
             self.published += 1
             last_pub = perf()
+
+    def _return_when_silent(self) -> None:
+        """A run that fell silent away from neutral: ramp to neutral (then hold it)."""
+        if self.guard.owned(time.perf_counter()) or not (self._ramp or np.any(self.state != 0.0)):
+            return
+        y0, i = self._ramp or (float(self.state[0]), 0)
+        self.state = neutral_ramp(y0, i + 1, self.ramp_n, self.period_s)
+        self._ramp = (y0, i + 1) if i + 1 < self.ramp_n else None
+        if self._ramp is None:
+            self.state = np.zeros(3)
 
     def healthy(self) -> bool:
         """True while the stepping thread runs."""
@@ -118,12 +167,28 @@ class PlatformLink:
         A platform silent (or without its liveliness token) this long is a fault.
     ramp_s : float
         Duration of the ramp of the setpoint to neutral after a fault.
+    follow_tolerance_deg : float or None
+        Largest difference between the yaw a state reports and the yaw this run sent for the
+        tick it echoes; None skips the check (a platform with actuator dynamics).
+    grace_s : float
+        From the start of a run, how long states of earlier runs are tolerated.
     """
 
-    def __init__(self, session, station: str, dt_s: float, *, silence_timeout_s: float = 0.1, ramp_s: float = 1.0):
+    def __init__(
+        self,
+        session,
+        station: str,
+        dt_s: float,
+        *,
+        silence_timeout_s: float = 0.1,
+        ramp_s: float = 1.0,
+        follow_tolerance_deg: float | None = 0.01,
+        grace_s: float = 0.5,
+    ):
         self.session, self.station, self.dt_s = session, station, dt_s
         self.silence_timeout_s, self.ramp_s = silence_timeout_s, ramp_s
-        self._latest = (0.0, -1.0, np.zeros((1, 3)))  # (arrival time, k applied, state)
+        self.follow_tolerance_deg, self.grace_ticks = follow_tolerance_deg, round(grace_s / dt_s)
+        self._latest = (0.0, -1, np.zeros((1, 3)), bytes(16))  # (arrival time, k applied, state, token)
         self.round_trips: list[float] | None = None
         """Set to a list to collect setpoint -> state round trips, s (the platform delay included)."""
         self._sent_at: dict[int, float] = {}
@@ -137,9 +202,12 @@ class PlatformLink:
 
     # -- callbacks (zenoh threads): single assignments only, read by the tick -------------
     def _on_state(self, sample) -> None:
-        k, t_applied, yaw, rate, acc = MOTION.unpack(sample.payload.to_bytes())
+        raw = sample.payload.to_bytes()
+        if len(raw) != MOTION.size:
+            return  # not a platform state; silence or the follow check will tell
+        token, k, t_applied, yaw, rate, acc = MOTION.unpack(raw)
         now = time.perf_counter()
-        self._latest = (now, k, np.array([[yaw, rate, acc]]))
+        self._latest = (now, k, np.array([[yaw, rate, acc]]), token)
         if self.round_trips is not None and not math.isnan(t_applied):
             sent = self._sent_at.pop(int(k), None)
             if sent is not None:
@@ -184,6 +252,9 @@ class PlatformLink:
         self._ramp_from = None
         self._ramp_i = 0
         self.last_sent = np.zeros((1, 3))
+        self.token = os.urandom(16)
+        """This run's token: the platform applies one run's setpoints and echoes the token."""
+        self._sent_yaw: dict[int, float] = {}
 
     def _check(self) -> str | None:
         silent = time.perf_counter() - self._latest[0]
@@ -191,6 +262,21 @@ class PlatformLink:
             return "the motion platform's liveliness token disappeared"
         if silent > self.silence_timeout_s:
             return f"the motion platform was silent for {silent * 1000:.0f} ms (limit {self.silence_timeout_s * 1000:.0f} ms)"
+        if self.k < self.grace_ticks:
+            return None
+        _, k_applied, state, token = self._latest
+        if token != self.token:
+            return (
+                "the motion platform reports another run's states (a second loop, or a client that is "
+                "not the platform?)"
+            )
+        sent = self._sent_yaw.get(k_applied)
+        tol = self.follow_tolerance_deg
+        if tol is not None and sent is not None and abs(state[0, 0] - sent) > tol:
+            return (
+                f"the motion platform's state does not follow this run's setpoints (yaw {state[0, 0]:.3f} "
+                f"deg reported for tick {k_applied}, {sent:.3f} deg sent)"
+            )
         return None
 
     @property
@@ -214,7 +300,9 @@ class PlatformLink:
         self.last_sent = setpoint
         if self.round_trips is not None:
             self._sent_at[self.k] = time.perf_counter()
-        self._pub.put(MOTION.pack(float(self.k), self.k * self.dt_s, *setpoint[0]))
+        self._sent_yaw[self.k] = float(setpoint[0, 0])
+        self._sent_yaw.pop(self.k - 256, None)  # the check needs the last few hundred ms
+        self._pub.put(MOTION.pack(self.token, self.k, self.k * self.dt_s, *setpoint[0]))
         self.k += 1
         return self._latest[2]
 
@@ -223,13 +311,9 @@ class PlatformLink:
         n = max(1, round(self.ramp_s / self.dt_s))
         if self._ramp_i > n:
             raise StopRun(f"{self.fault}; setpoint ramped to neutral over {self.ramp_s:g} s")
-        s = self._ramp_i / n
-        y0 = self._ramp_from[0, 0]
-        yaw = y0 * 0.5 * (1 + math.cos(math.pi * s))
-        rate = -y0 * 0.5 * math.pi / (n * self.dt_s) * math.sin(math.pi * s)
-        acc = -y0 * 0.5 * (math.pi / (n * self.dt_s)) ** 2 * math.cos(math.pi * s)
+        state = neutral_ramp(self._ramp_from[0, 0], self._ramp_i, n, self.dt_s)
         self._ramp_i += 1
-        return np.array([[yaw, rate, acc if self._ramp_i <= n else 0.0]])
+        return state.reshape(1, 3)
 
     def close(self) -> None:
         for h in (self._live, self._sub, self._pub):

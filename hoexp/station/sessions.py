@@ -48,7 +48,13 @@ def station_session(
             raise HoexpError("platform 'zenoh' needs a zenoh session")
         from hoexp.station.platform_link import PlatformLink
 
-        link = PlatformLink(zenoh_session, station, plan.timing.dt_s, silence_timeout_s=plan.platform.silence_timeout_s)
+        link = PlatformLink(
+            zenoh_session,
+            station,
+            plan.timing.dt_s,
+            silence_timeout_s=plan.platform.silence_timeout_s,
+            follow_tolerance_deg=None if plan.platform.actuator else 0.01,
+        )
 
         def make_platform(c):
             if plan.conditions[c].has_motion:

@@ -33,7 +33,10 @@ from hoexp.plan.names import check_name
 
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
 DEFAULT_STATION = "lab"
-MOTION = struct.Struct("<5d")
+MOTION = struct.Struct("<16sq4d")
+"""Setpoints (loop -> platform) and states (platform -> loop): the run's 16-byte token, the tick
+k (of the setpoint; in a state, of the setpoint applied last), the run time t of that tick in s
+(NaN in a state re-published without a new setpoint), yaw deg, rate deg/s, acc deg/s^2."""
 
 
 def endpoint_default() -> str:

@@ -1,5 +1,6 @@
 """The real-time loop with the platform stand-in as a real process over zenoh on loopback."""
 
+import math
 import subprocess
 import sys
 import threading
@@ -19,25 +20,6 @@ from hoexp.sim.sources import ModelPilotSource
 from hoexp.station.platform_link import PlatformLink
 from hoexp.station.realtime import RealTimeClock
 from hoexp.station.transport import open_session
-
-
-@pytest.fixture()
-def station(short_plan):
-    endpoint = f"tcp/127.0.0.1:{free_port()}"
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "hoexp", "platform", str(short_plan), "--endpoint", endpoint],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
-    )
-    assert "platform ready" in proc.stdout.readline()
-    session = open_session(endpoint)
-    link = PlatformLink(session, "lab", 0.01)
-    yield proc, link, endpoint
-    proc.kill()
-    proc.wait()
-    link.close()
-    session.close()
 
 
 def _run(plan_path, link, out: Path, condition="C3"):
@@ -140,3 +122,113 @@ def test_session_with_the_platform_process_exits_when_done(tmp_path, short_plan)
         finally:
             platform.terminate()
             platform.wait(timeout=20)
+
+
+def _publisher(endpoint):
+    session = open_session(endpoint)
+    return session, session.declare_publisher("hoexp/lab/motion/setpoint")
+
+
+def test_rogue_setpoints_are_rejected_and_reported_during_a_run(station, short_plan, tmp_path):
+    """Issue 12: a +10 deg publisher during a real C3 run moved the platform up to 22 deg off the
+    loop's setpoint and the run was recorded as completed. Now the platform applies only the
+    running run's setpoints and reports the others."""
+    import os
+
+    from hoexp.station.transport import MOTION
+
+    proc, link, endpoint = station
+    rogue_session, rogue = _publisher(endpoint)
+    rejected = []
+    rogue_session.declare_subscriber("hoexp/lab/platform/rejected", lambda s: rejected.append(s.payload.to_bytes()))
+    stop = threading.Event()
+
+    def flood():
+        while link.k < 100 and not stop.wait(0.005):  # 1 s into the run, as in the probe
+            pass
+        token, k = os.urandom(16), 0
+        while not stop.wait(0.01):
+            rogue.put(MOTION.pack(token, k, k * 0.01, 10.0, 0.0, 0.0))
+            k += 1
+
+    thread = threading.Thread(target=flood, daemon=True)
+    thread.start()
+    try:
+        _, result = _run(short_plan, link, tmp_path / "run.mcap")
+    finally:
+        stop.set()
+        thread.join()
+        rogue_session.close()
+    assert result.status == "completed", result.reason
+    s = read_run(tmp_path / "run.mcap").signals
+    assert np.all(_lags(s["setpoint_yaw"], s["platform_yaw"]) >= 0)  # it followed the loop only
+    assert rejected and b"another run" in rejected[0]
+
+
+def test_platform_rejects_nonsense_and_slews(station):
+    import json
+    import os
+
+    from hoexp.station.transport import MOTION
+
+    _, link, endpoint = station
+    session, pub = _publisher(endpoint)
+    states, rejected = [], []
+    session.declare_subscriber("hoexp/lab/platform/state", lambda s: states.append(MOTION.unpack(s.payload.to_bytes())))
+    session.declare_subscriber(
+        "hoexp/lab/platform/rejected", lambda s: rejected.append(json.loads(s.payload.to_bytes()))
+    )
+    token = os.urandom(16)
+    time.sleep(0.3)
+    try:
+        values = [math.nan, math.inf, -math.inf, 1e9, -1e9] + [20.0 if i % 2 else -20.0 for i in range(100)]
+        for k, yaw in enumerate(values):
+            pub.put(MOTION.pack(token, k, k * 0.01, yaw, 0.0, 0.0))
+            time.sleep(0.01)
+        pub.put(b"short")
+        time.sleep(0.3)
+    finally:
+        session.close()
+    reasons = {r["reason"] for r in rejected}
+    assert (
+        "non-finite setpoint" in reasons and any("travel" in r for r in reasons) and any("bytes" in r for r in reasons)
+    )
+    ours = [st for st in states if st[0] == token]
+    yaw = np.array([st[3] for st in ours])
+    assert len(ours) > 50 and np.all(np.isfinite(yaw)) and np.all(np.abs(yaw) <= 30.0)  # the default travel
+    # slewed at the plan's 200 deg/s (2 deg a tick), not the 40 deg jumps of before
+    assert np.max(np.abs(np.diff(yaw))) <= 200.0 * 0.01 + 1e-9
+    assert link.alive
+
+
+def test_a_client_faking_platform_states_never_yields_a_completed_run(station, short_plan, tmp_path):
+    """Issue 12: a client holding the platform's liveliness token and publishing states after the
+    real platform died let the run complete with platform yaw 0 throughout."""
+    import os
+
+    from hoexp.station.transport import MOTION
+
+    proc, link, endpoint = station
+    proc.kill()
+    proc.wait()
+    fake = open_session(endpoint)
+    token = fake.liveliness().declare_token("hoexp/lab/platform/alive")
+    pub = fake.declare_publisher("hoexp/lab/platform/state")
+    stop = threading.Event()
+
+    def beat():
+        k, other = 0, os.urandom(16)
+        while not stop.wait(0.01):
+            pub.put(MOTION.pack(other, k, math.nan, 0.0, 0.0, 0.0))
+            k += 1
+
+    thread = threading.Thread(target=beat, daemon=True)
+    thread.start()
+    try:
+        _, result = _run(short_plan, link, tmp_path / "run.mcap")
+    finally:
+        stop.set()
+        thread.join()
+        token.undeclare()
+        fake.close()
+    assert result.status == "invalid" and "another run's states" in result.reason

@@ -97,7 +97,7 @@ def test_killed_session_resumes_at_the_interrupted_run(tmp_path):
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
     killed = read_run(target)
-    assert killed.recovered and not killed.complete and killed.n_ticks > 200
+    assert killed.recovered and not killed.complete and killed.n_ticks >= 100  # at least the first flushed second
     before = {p: _digest(p) for p in tmp_path.rglob("*.mcap")}
 
     lines = []
