@@ -69,8 +69,10 @@ def cmd_analysis_service(args) -> int:
 
     grid, c_values = parse_grid(args.grid), parse_c_values(args.c)
     recordings = Path(args.recordings)
-    if not recordings.is_dir():
-        raise HoexpError(f"--recordings {recordings}: no such folder (the service reads recordings only inside it)")
+    try:
+        recordings.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise HoexpError(f"--recordings {recordings}: cannot use this folder ({exc.strerror or exc})") from None
     return serve(
         args,
         lambda z: AnalysisService(
@@ -83,5 +85,6 @@ def cmd_analysis_service(args) -> int:
             recordings=recordings,
             catch_up=not args.no_catch_up,
         ),
-        f"analysis service ready: station {args.station}, reports in {Path(args.out).resolve()}",
+        f"analysis service ready: station {args.station}, recordings in {recordings.resolve()}, "
+        f"reports in {Path(args.out).resolve()}",
     )

@@ -108,9 +108,8 @@ class AnalysisService:
         self.done = 0
         self._stop = threading.Event()
         self._sub = session.declare_subscriber(key(station, "recording", "closed"), self._on_closed)
+        self._catch_up = catch_up
         self._worker = threading.Thread(target=self._work, name="analysis", daemon=True)
-        if catch_up:
-            self.enqueue_backlog(self.recordings)
         self._worker.start()
 
     def healthy(self) -> bool:
@@ -156,6 +155,8 @@ class AnalysisService:
             self._error(None, f"bad announcement: {exc}")
 
     def _work(self) -> None:
+        if self._catch_up:  # on the worker: the service is ready (and subscribed) at once
+            self.enqueue_backlog(self.recordings)
         while not self._stop.is_set():
             try:
                 note = self.queue.get(timeout=0.2)

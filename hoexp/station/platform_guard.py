@@ -2,7 +2,7 @@
 
 The platform side trusts nothing that arrives on the setpoint key: :class:`SetpointGuard`
 accepts the setpoints of one run at a time (the run's token; a token owns the platform until
-it has been silent for `release_after_s`), in sequence, finite and inside the travel and rate
+it hands it back with tick :data:`SetpointGuard.RELEASE` or has been silent for `release_after_s`), in sequence, finite and inside the travel and rate
 limits; :func:`slew` moves the platform towards an accepted setpoint no faster than the rate
 and acceleration limits allow (a commanded acceleration is followed as far as it can be); :func:`neutral_ramp` is the raised-cosine return to neutral used on a
 fault, by the loop's link and by the platform when its run falls silent.
@@ -65,6 +65,16 @@ class SetpointGuard:
     def owned(self, now_s: float) -> bool:
         """True while a run owns the platform (it sent a setpoint within `release_after_s`)."""
         return self.owner is not None and now_s - self.last_seen_s < self.release_after_s
+
+    RELEASE = -1
+    """The tick of the message with which a run hands the platform back (its token, any values)."""
+
+    def release(self, token: bytes) -> bool:
+        """The owner hands the platform back (its run ended); True if `token` was the owner."""
+        if token != self.owner:
+            return False
+        self.owner, self.last_k = None, -1
+        return True
 
     def check(self, token: bytes, k: int, yaw: float, rate: float, acc: float, now_s: float) -> str | None:
         """None to accept the setpoint; otherwise the reason it is rejected (also counted)."""

@@ -91,6 +91,9 @@ class PlatformServer:
             self._reject(reason, None)
             return
         token, k, t, yaw, rate, acc = MOTION.unpack(raw)
+        if k == SetpointGuard.RELEASE:
+            self.guard.release(token)
+            return
         reason = self.guard.check(token, k, yaw, rate, acc, now)
         if reason is not None:
             self._reject(reason, k)
@@ -198,6 +201,7 @@ class PlatformLink:
         self._live = session.liveliness().declare_subscriber(
             key(station, "platform", "alive"), self._on_token, history=True
         )
+        self.token: bytes | None = None
         self.reset()
 
     # -- callbacks (zenoh threads): single assignments only, read by the tick -------------
@@ -252,6 +256,7 @@ class PlatformLink:
         self._ramp_from = None
         self._ramp_i = 0
         self.last_sent = np.zeros((1, 3))
+        self._release()  # hand the platform back from the previous run, if any
         self.token = os.urandom(16)
         """This run's token: the platform applies one run's setpoints and echoes the token."""
         self._sent_yaw: dict[int, float] = {}
@@ -315,7 +320,15 @@ class PlatformLink:
         self._ramp_i += 1
         return state.reshape(1, 3)
 
+    def _release(self) -> None:
+        if self.token is not None:
+            self._pub.put(MOTION.pack(self.token, SetpointGuard.RELEASE, math.nan, 0.0, 0.0, 0.0))
+
     def close(self) -> None:
+        try:
+            self._release()
+        except Exception:  # noqa: BLE001  (the session may be gone already)
+            pass
         for h in (self._live, self._sub, self._pub):
             try:
                 h.undeclare()

@@ -45,3 +45,11 @@ def test_neutral_ramp_is_a_raised_cosine_to_zero():
     mid = neutral_ramp(4.0, n // 2, n, dt)
     np.testing.assert_allclose(mid[:2], [2.0, -2.0 * math.pi / (n * dt)])  # half way: yaw/2, peak rate
     assert neutral_ramp(4.0, n, n, dt)[2] == 0.0
+
+
+def test_a_run_hands_the_platform_back():
+    g = SetpointGuard(DEFAULT_LIMITS, release_after_s=0.5)
+    assert g.check(A, 0, 0.0, 0.0, 0.0, now_s=0.0) is None
+    assert not g.release(B) and g.owner == A  # only the owner can release
+    assert g.release(A) and g.owner is None
+    assert g.check(B, 0, 0.0, 0.0, 0.0, now_s=0.01) is None  # the next run takes over at once
