@@ -68,3 +68,8 @@ def test_locks_pin_every_package_with_hashes_and_agree():
 def test_rerun_sdk_is_bounded_to_one_minor_release():
     spec = next(s for s in PYPROJECT["project"]["optional-dependencies"]["replay"] if s.startswith("rerun-sdk"))
     assert ">=" in spec and "<" in spec
+
+
+def test_the_lock_is_found_at_the_top_too():
+    link = ROOT / "requirements.lock"  # where tools and newcomers look first
+    assert link.is_symlink() and link.resolve() == (ROOT / "requirements/lock.txt").resolve()
