@@ -124,6 +124,17 @@ def test_session_with_the_platform_process_exits_when_done(tmp_path, short_plan)
             platform.wait(timeout=20)
 
 
+def _run_while(background, stop, plan_path, link, out):
+    """A real-time run with `background` running on a thread until the run ends (then `stop` is set)."""
+    thread = threading.Thread(target=background, daemon=True)
+    thread.start()
+    try:
+        return _run(plan_path, link, out)[1]
+    finally:
+        stop.set()
+        thread.join()
+
+
 def _publisher(endpoint):
     session = open_session(endpoint)
     return session, session.declare_publisher("hoexp/lab/motion/setpoint")
@@ -151,13 +162,9 @@ def test_rogue_setpoints_are_rejected_and_reported_during_a_run(station, short_p
             rogue.put(MOTION.pack(token, k, k * 0.01, 10.0, 0.0, 0.0))
             k += 1
 
-    thread = threading.Thread(target=flood, daemon=True)
-    thread.start()
     try:
-        _, result = _run(short_plan, link, tmp_path / "run.mcap")
+        result = _run_while(flood, stop, short_plan, link, tmp_path / "run.mcap")
     finally:
-        stop.set()
-        thread.join()
         rogue_session.close()
     assert result.status == "completed", result.reason
     s = read_run(tmp_path / "run.mcap").signals
@@ -222,13 +229,9 @@ def test_a_client_faking_platform_states_never_yields_a_completed_run(station, s
             pub.put(MOTION.pack(other, k, math.nan, 0.0, 0.0, 0.0))
             k += 1
 
-    thread = threading.Thread(target=beat, daemon=True)
-    thread.start()
     try:
-        _, result = _run(short_plan, link, tmp_path / "run.mcap")
+        result = _run_while(beat, stop, short_plan, link, tmp_path / "run.mcap")
     finally:
-        stop.set()
-        thread.join()
         token.undeclare()
         fake.close()
     assert result.status == "invalid" and "another run's states" in result.reason
