@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -34,6 +35,7 @@ from hoexp.reports.report import C_SWEEP
 _TOL = 1e-12  # fractions are k / n: compare with the thresholds without rounding surprises
 
 __all__ = [
+    "Criteria",
     "c_from_which",
     "c_up_to_which",
     "condition_roles",
@@ -42,6 +44,25 @@ __all__ = [
     "recommended_interval",
     "write_recommended_c",
 ]
+
+
+@dataclass(frozen=True)
+class Criteria:
+    """What a recommended interval requires.
+
+    Attributes
+    ----------
+    fp_max : float
+        The allowed fraction of false positives (conditions without an output response).
+    tp_min : float
+        The required fraction of realizations selecting H_px (conditions with one).
+    level : float
+        Confidence level of the Clopper-Pearson intervals behind the bounds' ranges.
+    """
+
+    fp_max: float = FALSE_POSITIVE_MAX
+    tp_min: float = TRUE_POSITIVE_MIN
+    level: float = CI_LEVEL
 
 
 def c_from_which(c, ok) -> float | None:
@@ -72,10 +93,7 @@ def _midpoint(lower: float, upper: float) -> float:
 def recommended_interval(
     negatives,
     positives,
-    *,
-    fp_max: float = FALSE_POSITIVE_MAX,
-    tp_min: float = TRUE_POSITIVE_MIN,
-    level: float = CI_LEVEL,
+    criteria: Criteria = Criteria(),
 ) -> dict:
     """The interval of c that avoids false positives and false negatives, from selection curves.
 
@@ -85,10 +103,9 @@ def recommended_interval(
         Curves of conditions without an output response (every selected H_px is a false positive).
     positives : sequence of Curve
         Curves of conditions with one (every model without H_px is a false negative).
-    fp_max, tp_min : float
-        The allowed false-positive fraction and the required true-positive fraction.
-    level : float
-        Confidence level of the Clopper-Pearson intervals behind the bounds' ranges.
+    criteria : Criteria
+        The allowed false-positive fraction `fp_max`, the required true-positive fraction
+        `tp_min` and the confidence level of the bounds' ranges.
 
     Returns
     -------
@@ -104,6 +121,7 @@ def recommended_interval(
         upper bound lies beyond); ``c``: the geometric mean of lower and upper (None if empty).
         A bound whose class of curves is missing is None, with a ``note``.
     """
+    fp_max, tp_min, level = criteria.fp_max, criteria.tp_min, criteria.level
     negatives, positives = list(negatives), list(positives)
     grids = [np.asarray(cur.c) for cur in negatives + positives]
     if not grids:
@@ -201,9 +219,7 @@ def recommended_c(
     positive=None,
     average_runs: int = 1,
     fingerprint: str | None = None,
-    fp_max: float = FALSE_POSITIVE_MAX,
-    tp_min: float = TRUE_POSITIVE_MIN,
-    level: float = CI_LEVEL,
+    criteria: Criteria = Criteria(),
 ) -> dict:
     """The content of ``recommended_c.json``: per F_n the :func:`recommended_interval`.
 
@@ -221,6 +237,8 @@ def recommended_c(
         Runs averaged into each realization (recorded in the file).
     fingerprint : str, optional
         The study's plan fingerprint (recorded, checked by ``hoexp analyze --c-from``).
+    criteria : Criteria
+        What the intervals require (see :func:`recommended_interval`).
     """
     conditions = list(conditions or dict.fromkeys(c for c, _ in curve_map))
     negatives, positives, rule = condition_roles(plan, conditions, positive)
@@ -232,7 +250,7 @@ def recommended_c(
         n = {c: curve_map[(c, f)].n for c in conditions if (c, f) in curve_map}
         entry = dict(f_n=f, n_realizations=n)
         if neg or pos:
-            entry.update(recommended_interval(neg, pos, fp_max=fp_max, tp_min=tp_min, level=level))
+            entry.update(recommended_interval(neg, pos, criteria))
         else:
             entry.update(lower=None, upper=None, empty=None, c=None, note="no curves")
         intervals.append(entry)
@@ -244,10 +262,10 @@ def recommended_c(
         negative_conditions=negatives,
         positive_conditions=positives,
         positive_rule=rule,
-        false_positive_max=fp_max,
-        true_positive_min=tp_min,
+        false_positive_max=criteria.fp_max,
+        true_positive_min=criteria.tp_min,
         ci_method=CI_METHOD,
-        ci_level=level,
+        ci_level=criteria.level,
         c_sweep=dict(start=float(C_SWEEP[0]), stop=float(C_SWEEP[-1]), step=round(float(C_SWEEP[1] - C_SWEEP[0]), 10)),
         midpoint="geometric mean of lower and upper (arithmetic if lower = 0), rounded to 0.01",
         intervals=intervals,

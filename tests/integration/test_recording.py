@@ -276,10 +276,16 @@ def test_write_and_read_speed(tmp_path):
     assert read_s < 1.0, f"reading 9000 ticks takes {read_s:.2f} s"
 
 
-def test_rerun_converts_the_file(tmp_path):
+def _rerun_cli() -> Path:
+    """The rerun CLI next to this Python (the extra `replay`), or skip."""
     rerun = Path(sys.executable).with_name("rerun")
     if not rerun.exists():
         pytest.skip("rerun CLI not installed next to this Python")
+    return rerun
+
+
+def test_rerun_converts_the_file(tmp_path):
+    rerun = _rerun_cli()
     path = tmp_path / "run.mcap"
     write_run(path, make_samples(300))
     out = tmp_path / "run.rrd"
@@ -293,9 +299,7 @@ def test_rerun_converts_the_file(tmp_path):
 
 def test_rerun_shows_the_tick_channel_as_a_struct_without_scalars(tmp_path):
     """Issue 13 item 4, measured: rerun's own loader plots nothing of /tick by itself (no Scalars)."""
-    rerun = Path(sys.executable).with_name("rerun")
-    if not rerun.exists():
-        pytest.skip("rerun CLI not installed next to this Python")
+    rerun = _rerun_cli()
     import rerun.chunk as rrc
 
     path = tmp_path / "run.mcap"
@@ -331,9 +335,7 @@ def test_plot_copy_gives_rerun_one_plottable_entity_per_signal(tmp_path):
 
         write_plot_copy(src, copy)
 
-    rerun = Path(sys.executable).with_name("rerun")
-    if not rerun.exists():
-        pytest.skip("rerun CLI not installed next to this Python")
+    rerun = _rerun_cli()
     import rerun.chunk as rrc
 
     out = tmp_path / "copy.rrd"
