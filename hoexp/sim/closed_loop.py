@@ -197,7 +197,7 @@ def averaged_f_n(plan: Plan, condition: str, f_n: float, n_runs: int) -> float:
 
     Examples
     --------
-    ``averaged_f_n(plan, "C3", 0.15, 1) == 0.15``; for N = 5 and Q/R = 1.83 it is about 0.037.
+    ``averaged_f_n(plan, "C3", 0.15, 1) == 0.15``; for N = 5 it is 0.038 (Q/R = 1.74 at Kc = 10).
     """
     n_runs = int(n_runs)
     if n_runs < 1:
