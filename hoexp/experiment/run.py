@@ -217,9 +217,16 @@ def execute_run(
     finally:
         sys.setswitchinterval(switch)
         writer.close()
-    if recording_error:
+    ticks = sink.ticks
+    if raw.failure is not None:  # also a failure the run did not see: at its end, in the footer, on the thread
+        if not recording_error:
+            recording_error = str(raw.failure)
+            failed = f"recording failed: {raw.failure}"
+            reason = f"{reason}; {failed}" if status != "completed" and reason else failed
+            status = "aborted" if status == "aborted" else "invalid"
         recording_error += f"; {raw.salvage}"
-    return RunResult(Path(path), spec.run_id, sink.rms_e, sink.ticks, status, reason, recording_error)
+        ticks = raw.ticks_kept
+    return RunResult(Path(path), spec.run_id, sink.rms_e, ticks, status, reason, recording_error)
 
 
 def _end(writer, sink, loop, status, reason, clock) -> None:

@@ -136,7 +136,10 @@ class RunWriter:
         self.salvage = ""
         """What :meth:`close` did after a failure (a sentence; "" if none)."""
         self._good_bytes = 0
+        self.ticks_kept = 0
+        """Ticks in the file's whole chunks (all of them unless a write failed)."""
         self._since_flush: list[Message] = []  # events since the last good flush, kept for sealing
+        self._end: dict | None = None  # details of the last run_end event written
         self._file = self._open_exclusive()
         try:
             self._reserve = Reserve(self.path)
@@ -274,6 +277,8 @@ class RunWriter:
             text = event_json(kind, details)
         except TypeError as err:
             raise TypeError(f"details of event {kind!r} are not JSON-serialisable: {err}") from None
+        if kind == "run_end":
+            self._end = dict(details, t_s=t_s)
         ns = self.start_time_ns + round(t_s * 1e9)
         log = Log(level=level_number, message=text, name=str(kind))
         log.timestamp.seconds, log.timestamp.nanos = divmod(ns, 1_000_000_000)
@@ -315,6 +320,7 @@ class RunWriter:
             raise self._failed(err) from None
         self.flushes += 1
         self._good_bytes = self._file.tell()
+        self.ticks_kept = self.ticks_written
         self._since_flush.clear()
 
     def _failed(self, err: OSError) -> RecordingError:
@@ -354,7 +360,27 @@ class RunWriter:
             self._failed(err)
         self._reserve.release()
         if self.failure is not None:
+            self._correct_run_end()
             self.salvage = seal(self.path, self._good_bytes, self._since_flush)
+
+    def _correct_run_end(self) -> None:
+        """A write that failed after the run ended (its ``run_end`` flush, the footer, the writer
+        thread's last ticks) must not leave a run recorded as completed with ticks missing:
+        append a ``fault`` and a ``run_end`` that say so (the reader takes the last ``run_end``)."""
+        end = self._end
+        if end is None or str(end.get("reason", "")).startswith("recording failed"):
+            return  # no end written (the file reads as cut short), or the run already says why
+        self._closed = False  # the two events only join the sealed tail
+        try:
+            reason = f"recording failed: {self.failure}"
+            if end.get("status") not in (None, "completed") and end.get("reason"):
+                reason = f"{end['reason']}; {reason}"
+            t_s = end.pop("t_s")
+            status = "aborted" if end.get("status") == "aborted" else "invalid"
+            self.write_event(t_s, "fault", level="ERROR", reason=reason, ticks_kept=self.ticks_kept)
+            self.write_event(t_s, "run_end", **{**end, "status": status, "reason": reason, "ticks": self.ticks_kept})
+        finally:
+            self._closed = True
 
     def __enter__(self) -> RunWriter:
         return self

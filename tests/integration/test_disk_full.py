@@ -152,3 +152,36 @@ def test_fast_session_on_a_filling_disk_ends_with_one_clear_line(small_disk):
     assert ("No space left on device" in message and "start it again to resume" in message) or "MiB free" in message
     for path in disk.rglob("*.mcap"):  # whatever reached the disk reads
         read_run(path)
+
+
+@pytest.mark.parametrize("realtime", [False, True], ids=["fast", "realtime"])
+def test_disk_filling_at_the_end_of_a_run_is_not_a_completed_run(small_disk, smoke_plan, realtime):
+    """The disk fills after the last tick: the run_end flush, the footer or the writer thread's last
+    ticks fail. The run and its file say invalid and count only the ticks kept (review of issue 12)."""
+    from hoexp.experiment.run import RunSpec, execute_run
+    from hoexp.sim.clock import FastClock
+    from hoexp.sim.platform import PlatformModel
+    from hoexp.sim.sources import ModelPilotSource
+    from hoexp.station.realtime import RealTimeClock
+
+    disk = small_disk("2m")
+    spec = RunSpec(smoke_plan, "plan text", "0" * 64, "1", "C0", "measurement", 1)
+    path = disk / "measurement-01.mcap"
+    last = smoke_plan.timing.n_ticks - 1
+
+    def on_tick(s):
+        if s.k == last:
+            fill(disk)
+
+    clock = RealTimeClock(smoke_plan.timing.tick_rate_hz, speed=8) if realtime else FastClock()
+    source = ModelPilotSource(smoke_plan, "C0", k_n=0.0)
+    platform = PlatformModel(smoke_plan.platform, smoke_plan.timing.dt_s)
+    result = execute_run(spec, path, source, platform, clock=clock, on_tick=on_tick)
+    assert result.status == "invalid" and "No space left on device" in result.reason
+    assert result.recording_error
+    run = read_run(path)
+    assert run.complete
+    end = run.end_event
+    assert end["status"] == "invalid" and "No space left on device" in end["reason"]
+    assert end["ticks"] == run.n_ticks == result.ticks < smoke_plan.timing.n_ticks
+    assert any(e["kind"] == "fault" and "recording failed" in e.get("reason", "") for e in run.events)
