@@ -16,6 +16,7 @@ from pathlib import Path
 
 from hoexp.errors import HoexpError, RecordingError
 from hoexp.exchange.foreign import ForeignDataError, TableSpec, find_tables, load_run
+from hoexp.exchange.recognise import export_source
 from hoexp.exchange.tables import TABLE_SUFFIXES, detect_format
 from hoexp.parallel import as_completed, close_client, open_client
 from hoexp.reports import figures
@@ -123,10 +124,16 @@ def analyze_paths(
     foreign = []
     with_recordings: dict[Path, bool] = {}
     for path, root in table_paths:
+        source = export_source(path)
+        if source is not None:  # the whole run, training and invalid runs too: never identified as a table
+            skipped.append((path, f"a `hoexp export` of {source}: analyse the recording (.mcap) itself"))
+            continue
         try:
             foreign.append(load_run(path, spec, grid=grid, root=root))
         except ForeignDataError as exc:
-            if root is not None and with_recordings.setdefault(root, any(root.rglob("*.mcap"))):
+            if root is not None and root not in with_recordings:
+                with_recordings[root] = any(root.rglob("*.mcap"))
+            if root is not None and with_recordings[root]:
                 skipped.append((path, f"not analysed as a table beside recordings: {exc}"))
             else:
                 errors.append((str(path), str(exc)))

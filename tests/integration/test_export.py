@@ -311,3 +311,18 @@ def test_help_describes_every_option():
     for text in ("RUN_OR_FOLDER", "--format", "{csv,mat,parquet}", "--out DIR", "never overwritten", "'data' extra"):
         assert text in proc.stdout, text
     assert "export" in hoexp("--help").stdout
+
+
+def test_analyze_does_not_take_an_export_for_foreign_tables(session, exported, tmp_path):
+    """An export holds the whole run (run-in included) and every run of the session: `hoexp analyze`
+    on it names each file as an export of its recording instead of identifying it (review of 13)."""
+    from hoexp.exchange.recognise import export_source
+
+    for fmt, folder in exported.items():
+        tables = sorted(p for p in folder.rglob("*") if p.suffix in (".csv", ".mat", ".parquet"))
+        assert tables and all(export_source(p) for p in tables), (fmt, [p for p in tables if not export_source(p)])
+        proc = hoexp("analyze", folder, "--out", tmp_path / f"report-{fmt}")
+        text = proc.stdout + proc.stderr
+        assert proc.returncode != 0 and "Traceback" not in text, text
+        assert "no completed measurement runs" in text and "`hoexp export` of" in text, text
+        assert str(session) in text or "the recordings it lists" in text, text
