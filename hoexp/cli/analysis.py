@@ -174,10 +174,10 @@ def cmd_analysis_service(args) -> int:
 
     grid, c_values = parse_grid(args.grid), parse_c_values(args.c)
     recordings = Path(args.recordings)
-    try:
-        recordings.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise HoexpError(f"--recordings {recordings}: cannot use this folder ({exc.strerror or exc})") from None
+    if not recordings.is_dir():  # a typo must not create an empty folder the loop never writes to
+        raise HoexpError(
+            f"--recordings {recordings}: no such folder (give the recordings root the loop and sessions write to)"
+        )
     return serve(
         args,
         lambda z: AnalysisService(

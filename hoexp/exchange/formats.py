@@ -74,13 +74,14 @@ def publish(path: Path, write: Callable[[Path], None]) -> Path:
         if path.exists():
             raise FileExistsError
         write(tmp)
+        _fsync(tmp)  # the content is on disk before a name points at it
         try:
             os.link(tmp, path)  # atomic, and fails if the target exists
         except FileExistsError:
             raise
         except OSError:  # a file system without hard links: copy into a file opened exclusively
-            with open(tmp, "rb") as src, open(path, "xb") as dst:
-                shutil.copyfileobj(src, dst)
+            _copy_exclusive(tmp, path)
+        _fsync(path.parent)
     except FileExistsError:
         raise ExportError(
             f"{path} exists; an export never overwrites a file (remove it or choose another --out)"
@@ -90,6 +91,30 @@ def publish(path: Path, write: Callable[[Path], None]) -> Path:
     finally:
         tmp.unlink(missing_ok=True)
     return path
+
+
+def _fsync(path: Path) -> None:
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    except OSError:  # some file systems cannot sync a folder
+        if not path.is_dir():
+            raise
+    finally:
+        os.close(fd)
+
+
+def _copy_exclusive(src_path: Path, path: Path) -> None:
+    """Copy into a new file; a failed copy leaves no partial file under the final name."""
+    with open(path, "xb") as dst:  # FileExistsError if it is there: nothing of it is touched
+        try:
+            with open(src_path, "rb") as src:
+                shutil.copyfileobj(src, dst)
+            dst.flush()
+            os.fsync(dst.fileno())
+        except BaseException:
+            path.unlink(missing_ok=True)
+            raise
 
 
 def jsonable(value: Any) -> Any:

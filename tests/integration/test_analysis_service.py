@@ -170,3 +170,24 @@ def test_service_is_confined_to_its_recordings_and_survives_bad_messages(tmp_pat
         listener.close()
         proc.terminate()
         proc.wait(timeout=20)
+
+
+def test_a_missing_recordings_root_is_refused_not_created(tmp_path):
+    missing = tmp_path / "recordigns"  # a typo
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "hoexp",
+            "analysis-service",
+            "--out",
+            str(tmp_path / "live"),
+            "--recordings",
+            str(missing),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert proc.returncode != 0 and "Traceback" not in proc.stderr
+    assert f"--recordings {missing}: no such folder" in proc.stderr and not missing.exists()

@@ -146,6 +146,7 @@ def test_station_across_hosts_with_certificates_and_roles(lab_net, short_plan, t
     assert made.returncode == 0, made.stderr
     foreign = _foreign_ca(tmp_path)
     recordings, reports = tmp_path / "recordings", tmp_path / "reports"
+    recordings.mkdir()  # the lab's share: the service refuses a recordings root that is not there
 
     def loop_run(index: int) -> subprocess.Popen:  # `hoexp run` on the loop's host, with the loop's certificate
         cmd = ["run", str(short_plan), "--subject", "1", "--condition", "C3", "--kind", "measurement"]
