@@ -116,8 +116,8 @@ def c_from(args, grid, c_values):
 
     info = c_from_study(args.c_from, args.paths, f_n=args.fn, grid=grid)
     print(describe(info))
-    if info["grid_note"]:
-        print(f"note: {info['grid_note']}")
+    for note in ([info["grid_note"]] if info["grid_note"] else []) + info["notes"]:
+        print(f"note: {note}")
     return sorted({*(c_values or info["plan_c_values"]), info["c"]}), info
 
 
@@ -140,8 +140,11 @@ def cmd_analyze(args) -> int:
     for path, why in result["skipped"]:
         print(f"  skipped {path}: {why}")
     if c_info is not None:
-        from hoexp.montecarlo.cfrom import selection_lines, write_c_from
+        from hoexp.montecarlo.cfrom import averaging_note, selection_lines, write_c_from
 
+        if note := averaging_note(c_info, result["groups"]):
+            c_info["notes"].append(note)
+            print(f"note: {note}")
         print("\n".join(selection_lines(result["groups"], c_info["c"])))
         print(f"c and its source: {write_c_from(Path(args.out), c_info).resolve()}")
     print(f"report: {Path(args.out).resolve()}")

@@ -178,6 +178,17 @@ def c_from_study(study, paths, *, f_n: float | None = None, grid=None) -> dict:
     plans = check_recordings(info, paths)
     info["plan_c_values"] = list(plans[0].analysis.c_values) if plans else []
     info["grid_note"] = ""
+    info["notes"] = []
+    if not plans:
+        info["notes"].append(
+            f"no hoexp recording among the inputs: the study's Kc = {info['kc']:g} and plan could not be checked "
+            "against the data; its c holds only for the same task (controlled element, forcing, pilot)"
+        )
+    if info.get("upper_at_sweep_end"):
+        info["notes"].append(
+            f"the upper bound {info['upper']:g} is the end of the study's c sweep, not a measured limit: "
+            "the c used depends on the sweep"
+        )
     if plans or grid is not None:
         from hoexp.reports.report import grid_from_plan
 
@@ -197,6 +208,20 @@ def describe(info: dict) -> str:
         f"selected at c = {info['c']:g}: recommended by the Monte Carlo study {info['study']} "
         f"(Kc = {info['kc']:g}, {info['average_runs']} run(s) averaged, F_n = {info['f_n']:g} from "
         f"{info['f_n_from']}; interval {info['lower']:g} - {info['upper']:g}{end}, geometric mean)"
+    )
+
+
+def averaging_note(info: dict, groups: list[dict]) -> str:
+    """A note when the analysed groups average another number of runs than the study's realizations
+    (their noise, and so the c that separates the conditions, differ; "" if they agree)."""
+    counts = sorted({int(g["n_runs"]) for g in groups if g.get("n_runs")})
+    study_n = int(info.get("average_runs") or 1)
+    if not counts or counts == [study_n]:
+        return ""
+    given = ", ".join(map(str, counts))
+    return (
+        f"the study identified averages of {study_n} run(s) per realization, these groups average {given} run(s): "
+        f"less averaged data are noisier, so compare like with like (`hoexp montecarlo --average-runs {counts[-1]}`)"
     )
 
 

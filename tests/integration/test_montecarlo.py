@@ -456,6 +456,9 @@ def test_analyze_uses_the_recommended_c_of_a_study(compared, recordings, tmp_pat
     tag = f"c{entry['c']:g}"
     assert len(rows) == 4 and all(r[f"{tag}_output_response"] in ("0", "1") for r in rows)
     assert {"c1_orders", "c20_orders"} <= set(rows[0])  # the plan's c values stay
+    runs = sorted({int(r["n_runs"]) for r in rows})
+    averaged = [n for n in info["notes"] if n.startswith("the study identified averages of 1 run(s)")]
+    assert bool(averaged) == (runs != [1]) and all(f"note: {n}" in text for n in info["notes"])
     # --fn picks another level; --c replaces the plan's c values
     other = next(e for e in rep.recommended["intervals"] if e["f_n"] != best)
     if other["c"] is not None:
