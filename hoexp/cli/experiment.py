@@ -224,6 +224,9 @@ def cmd_plot_mcap(args) -> int:
         if not given.exists():
             raise HoexpError(f"{given}: no such file or folder")
         for path in expand_paths([given]):
+            if path.name.endswith(".plot.mcap"):
+                print(f"  skipped {path}: already a plot copy")
+                continue
             rel = path.relative_to(given) if given.is_dir() else Path(path.name)
             jobs.append((path, out / rel.with_name(rel.name.removesuffix(".mcap") + ".plot.mcap")))
     if not jobs:

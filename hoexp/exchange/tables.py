@@ -70,6 +70,11 @@ def detect_format(path: Path, *, sniff: bool = False) -> str:
     return "csv"
 
 
+MAX_TABLE_BYTES = 512 * 2**20
+"""Largest table file read (reading holds a few times its size in memory): 512 MiB, about an hour of
+twenty columns at 1 kHz as CSV."""
+
+
 def read_columns(path, names, *, optional=(), sniff: bool = False):
     """Read the named columns of a table.
 
@@ -94,11 +99,18 @@ def read_columns(path, names, *, optional=(), sniff: bool = False):
     Raises
     ------
     ForeignDataError
-        Naming the file, the missing column and the columns that exist, or the format problem.
+        Naming the file, the missing column and the columns that exist, the format problem, or
+        a file larger than :data:`MAX_TABLE_BYTES`.
     """
     path = Path(path)
     if not path.is_file():
         raise ForeignDataError(f"{path}: no such file")
+    size = path.stat().st_size
+    if size > MAX_TABLE_BYTES:
+        raise ForeignDataError(
+            f"{path}: {size / 2**20:.0f} MiB, more than the {MAX_TABLE_BYTES // 2**20} MiB a table may have; "
+            "save each run in its own file (and only the columns needed)"
+        )
     fmt = detect_format(path, sniff=sniff)
     reader = {"csv": _read_csv, "mat": _read_mat, "parquet": _read_parquet}[fmt]
     cols, units, available = reader(path, list(names), list(optional))

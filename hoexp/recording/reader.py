@@ -254,8 +254,8 @@ def expand_paths(paths: str | os.PathLike[str] | Iterable[str | os.PathLike[str]
         Files are taken as given; folders are searched recursively for ``*.mcap`` in sorted
         order. In a folder, an interrupted ``X.mcap`` (no MCAP footer) is skipped when
         ``X.recovered.mcap`` sits next to it (the recovered copy holds the same data, indexed);
-        a complete ``X.mcap`` is always kept and a ``X.recovered.mcap`` beside it skipped.
-        Duplicates are dropped.
+        a complete ``X.mcap`` is always kept and a ``X.recovered.mcap`` beside it skipped, and so is
+        a plot copy ``X.plot.mcap`` (``hoexp plot-mcap``) beside its ``X.mcap``. Duplicates are dropped.
 
     Returns
     -------
@@ -281,6 +281,11 @@ def expand_paths(paths: str | os.PathLike[str] | Iterable[str | os.PathLike[str]
                     continue  # the interrupted original: its recovered copy stands for it
                 if p.name.endswith(".recovered.mcap") and original in present and _has_footer(original):
                     continue  # a complete original is never hidden by a copy made of it
+                if (
+                    p.name.endswith(".plot.mcap")
+                    and p.with_name(p.name.removesuffix(".plot.mcap") + ".mcap") in present
+                ):
+                    continue  # a `hoexp plot-mcap` copy beside its recording: the same run
                 out.append(p)
         elif item.exists():
             out.append(item)

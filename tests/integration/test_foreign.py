@@ -429,3 +429,14 @@ def test_group_names_follow_the_folders(tmp_path):
     assert group_names(root / "run1.csv", None) == ("run1", "run1", "run1")
     assert group_names(root / "C3" / "run1.csv", root, TableSpec(subject="P7")) == ("P7", "C3", "run1")
     assert group_names(root / "run1.csv", None, TableSpec(subject="P7", condition="C0")) == ("P7", "C0", "run1")
+
+
+def test_a_table_larger_than_the_limit_is_refused_before_reading(tmp_path):
+    from hoexp.exchange.tables import MAX_TABLE_BYTES, read_columns
+
+    big = tmp_path / "run.csv"
+    with open(big, "wb") as fh:  # sparse: the size is what counts, nothing is read
+        fh.write(b"u,e,x\n")
+        fh.truncate(MAX_TABLE_BYTES + 1)
+    with pytest.raises(ForeignDataError, match=r"run.csv: 512 MiB, more than the 512 MiB a table may have"):
+        read_columns(big, ["u", "e"])

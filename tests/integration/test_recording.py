@@ -596,6 +596,11 @@ def test_iter_runs_expands_folders_sorted(tmp_path):
         write_run(path, samples)
     (tmp_path / "p" / "notes.txt").write_text("not a recording")
     expected = sorted(paths)
+    plot_copy = tmp_path / "p" / "s01" / "C1" / "a.plot.mcap"  # `hoexp plot-mcap` beside its recording
+    write_run(plot_copy, samples)
+    alone = tmp_path / "plots" / "a.plot.mcap"  # without its recording it is the run's only file
+    write_run(alone, samples)
+    assert expand_paths(tmp_path / "plots") == [alone]
     assert expand_paths(tmp_path / "p") == expected
     assert expand_paths([paths[0], tmp_path / "p"]) == [paths[0], *[p for p in expected if p != paths[0]]]
     assert [run.path for run in iter_runs(tmp_path / "p")] == expected
