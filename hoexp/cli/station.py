@@ -1,5 +1,6 @@
-"""``hoexp run`` (the loop process, one run), ``hoexp console`` (the operator console) and
-``hoexp platform`` (the motion-platform stand-in). All need the ``station`` extra."""
+"""``hoexp run`` (the loop process, one run), ``hoexp console`` (the operator console),
+``hoexp platform`` (the motion-platform stand-in) and ``hoexp display`` (the participant's screen
+for a session). All need the ``station`` extra."""
 
 from __future__ import annotations
 
@@ -38,6 +39,26 @@ def add_parsers(sub) -> None:
     zenoh_args(p)
     p.set_defaults(func=cmd_platform, extra="station")
 
+    p = sub.add_parser(
+        "display",
+        help="the participant's display for a whole session (one window; runs of `hoexp run --display session`)",
+        description="Owns the participant's window for the session: between-run screens (waiting, countdown, "
+        "feedback, break) and each run's tracking display, fed by the loop over zenoh. Window settings come from the "
+        "plan's display.window section; the options below override them. See docs/station.md.",
+    )
+    plan_arg(p, "plan whose display.window section to use (size, full screen, monitor, refresh rate)")
+    mode = p.add_mutually_exclusive_group()
+    mode.add_argument("--fullscreen", dest="fullscreen", action="store_true", default=None, help="fill the monitor")
+    mode.add_argument("--windowed", dest="fullscreen", action="store_false", help="a window of --size")
+    p.add_argument("--size", default=None, metavar="WxH", help="window size in px, e.g. 1920x1080 (windowed)")
+    p.add_argument("--monitor", type=int, default=None, help="monitor index, from 0 (pygame 2 display=N)")
+    p.add_argument("--refresh-hz", type=float, default=None, help="frame rate, Hz (the monitor's refresh rate)")
+    p.add_argument(
+        "--screenshot-dir", default=None, metavar="DIR", help="save a PNG of the screen at each change of screen"
+    )
+    zenoh_args(p)
+    p.set_defaults(func=cmd_display, extra="station")
+
     p = sub.add_parser("router", help="the station's zenoh router for a lab network (TLS, access control by role)")
     p.add_argument("--zenoh-config", required=True, help="the router's config, e.g. router.json5 of `hoexp lab-config`")
     p.set_defaults(func=cmd_router, extra="station")
@@ -65,7 +86,21 @@ def _loop_options(p, pilot_default="model") -> None:
         help="who flies (default: model; the console without --auto defaults to joystick)",
     )
     run_options(p, clock="realtime", platform="zenoh")
-    p.add_argument("--display", action="store_true", help="show the PFD in a window")
+    p.add_argument(
+        "--display",
+        nargs="?",
+        const="window",
+        default="none",
+        choices=["none", "window", "session"],
+        help="none (default); window (also plain --display): a PFD window per run; session: the `hoexp display` "
+        "process (refused if it is not running)",
+    )
+    p.add_argument(
+        "--countdown-s",
+        type=float,
+        default=3.0,
+        help="with a display: get-ready countdown before the run and feedback after it, s (default: 3)",
+    )
     p.add_argument("--joystick", type=int, default=0, help="joystick device index")
     p.add_argument("--axis", type=int, default=0, help="joystick axis (the roll axis of the sidestick)")
     p.add_argument("--invert", action="store_true", help="invert the stick axis")
@@ -80,6 +115,7 @@ def _opts(args):
         platform=args.platform,
         pilot=args.pilot or "model",
         display=args.display,
+        countdown_s=_countdown(args.countdown_s),
         station=args.station,
         f_n=args.f_n,
         joystick_index=args.joystick,
@@ -145,8 +181,8 @@ def cmd_console(args) -> int:
         loop_args.append("--invert")
     if args.rerun:
         loop_args += ["--rerun", args.rerun]
-    if args.display:
-        loop_args.append("--display")
+    if args.display != "none":
+        loop_args += ["--display", args.display, "--countdown-s", str(args.countdown_s)]
     if args.f_n is not None:
         loop_args += ["--f-n", str(args.f_n)]
     endpoint = args.endpoint or endpoint_default()
@@ -186,6 +222,45 @@ def cmd_platform(args) -> int:
         lambda z: PlatformServer(z, args.station, plan.platform, plan.timing.tick_rate_hz),
         f"platform ready: station {args.station}, delay {plan.platform.delay_s * 1000:.0f} ms",
     )
+
+
+def _countdown(value: float) -> float:
+    if not (0 <= value <= 60):
+        raise HoexpError(f"--countdown-s {value}: allowed 0 to 60 s")
+    return value
+
+
+def cmd_display(args) -> int:
+    import signal
+    import threading
+
+    from hoexp.experiment.headless import load_plan_arg
+    from hoexp.station.display_process import DisplayProcess
+    from hoexp.station.display_window import resolve_window
+    from hoexp.station.transport import open_session
+
+    _, plan, _, _ = load_plan_arg(args.plan)
+    window = resolve_window(plan.display.window, args.fullscreen, args.size, args.monitor, args.refresh_hz)
+    stop = threading.Event()
+    signal.signal(signal.SIGTERM, lambda *a: stop.set())
+    session = open_session(args.endpoint, args.zenoh_config)
+    try:
+        display = DisplayProcess(session, args.station, window, args.screenshot_dir)
+        w, h = display.size
+        mode = "full screen" if window.fullscreen else "windowed"
+        print(f"display ready: station {args.station}, {w}x{h} {mode} on monitor {window.monitor}, "
+              f"{window.refresh_hz:g} Hz", flush=True)  # fmt: skip
+        try:
+            display.run(stop)
+        except KeyboardInterrupt:
+            pass
+        finally:
+            display.close()
+            if display.drops.total:
+                print(f"display: dropped {display.drops.total} malformed message(s): {dict(display.drops.counts)}")
+    finally:
+        session.close()
+    return 0
 
 
 def cmd_router(args) -> int:

@@ -143,7 +143,16 @@ class _RecordingSink:
 
 
 def execute_run(
-    spec: RunSpec, path: Path, source, platform, *, clock=None, on_tick=None, flush_interval_s: float = 1.0
+    spec: RunSpec,
+    path: Path,
+    source,
+    platform,
+    *,
+    clock=None,
+    on_tick=None,
+    flush_interval_s: float = 1.0,
+    on_start=None,
+    end_details=None,
 ) -> RunResult:
     """Run and record one run to `path` (never overwritten).
 
@@ -162,6 +171,11 @@ def execute_run(
     on_tick : callable, optional
         Called with each scalar :class:`TickSample` (live views); may raise
         :class:`~hoexp.clock.StopRun` to end the run early (recorded as invalid).
+    on_start : callable, optional
+        Called with the writer (``write_frame``, ``write_event``; thread-safe under the real-time
+        clock) after the ``run_start`` event, e.g. to record the session display's frames.
+    end_details : callable, optional
+        Called before the ``run_end`` event; the dict it returns is added to that event's details.
     """
     clock = clock or FastClock()
     loop = TrackingLoop(spec.plan, spec.condition)
@@ -190,6 +204,8 @@ def execute_run(
             clock=getattr(clock, "name", ""),
         )
         sink = _RecordingSink(writer, on_tick, period_s=getattr(clock, "period_s", float("inf")))
+        if on_start is not None:
+            on_start(writer)
         try:
             run_ticks(loop, source, platform, clock, sink)
         except StopRun as stop:
@@ -202,7 +218,7 @@ def execute_run(
         except KeyboardInterrupt:
             status, reason = "aborted", "interrupted by the operator (Ctrl-C)"
             writer.write_event(sink.ticks * loop.dt_s, "fault", level="WARNING", reason=reason)
-            _end(writer, sink, loop, status, reason, clock)
+            _end(writer, sink, loop, status, reason, clock, end_details)
             raise
         if loop.nonfinite_stick_ticks:
             status = "invalid"
@@ -213,7 +229,7 @@ def execute_run(
             status = "invalid"
             reason = f"the stick value did not change for {frozen_s:.1f} s (a frozen input device?)"
             writer.write_event(sink.ticks * loop.dt_s, "fault", level="ERROR", reason=reason)
-        _end(writer, sink, loop, status, reason, clock)
+        _end(writer, sink, loop, status, reason, clock, end_details)
     finally:
         sys.setswitchinterval(switch)
         writer.close()
@@ -222,7 +238,8 @@ def execute_run(
     return RunResult(Path(path), spec.run_id, sink.rms_e, sink.ticks, status, reason, recording_error)
 
 
-def _end(writer, sink, loop, status, reason, clock) -> None:
+def _end(writer, sink, loop, status, reason, clock, end_details=None) -> None:
+    extra = end_details() if end_details is not None else {}
     writer.write_event(
         sink.ticks * loop.dt_s,
         "run_end",
@@ -233,4 +250,5 @@ def _end(writer, sink, loop, status, reason, clock) -> None:
         rms_e_deg=sink.rms_e,
         overruns=sink.overruns,
         scheduling=getattr(clock, "scheduling", ""),
+        **extra,
     )

@@ -31,6 +31,12 @@ __all__ = [
     "MOTION_SCHEMA",
     "MOTION_SIZE",
     "RELEASE_TICK",
+    "DISPLAY_FRAME_FIELDS",
+    "DISPLAY_FRAME_FORMAT",
+    "DISPLAY_FRAME_SCHEMA",
+    "DISPLAY_VALUES_FIELDS",
+    "DISPLAY_VALUES_FORMAT",
+    "DISPLAY_VALUES_SCHEMA",
     "Interface",
     "encoding_text",
     "role_keys",
@@ -53,6 +59,31 @@ MOTION_FIELDS: tuple[tuple[str, int, str, str, str], ...] = (
 """(name, byte offset, type, unit, meaning) of each MOTION field, in order."""
 RELEASE_TICK = -1
 """A setpoint with this tick (and the owner's token; other values ignored) hands the platform back."""
+
+DISPLAY_VALUES_FORMAT = "<qddddq"
+"""The loop's per-tick display values (``display/values``, 48 bytes little-endian)."""
+DISPLAY_VALUES_SCHEMA = "hoexp.DisplayValues/1"
+DISPLAY_VALUES_FIELDS: tuple[tuple[str, int, str, str, str], ...] = (
+    ("k", 0, "int64", "tick", "tick index of the values, 0 at the start of the run"),
+    ("t", 8, "float64", "s", "run time of that tick"),
+    ("e", 16, "float64", "deg", "tracking error e = f_t - x"),
+    ("f_t", 24, "float64", "deg", "target f_t"),
+    ("x", 32, "float64", "deg", "output (yaw) x"),
+    ("published_ns", 40, "int64", "ns", "wall clock (Unix ns) when the loop put the message"),
+)
+"""(name, byte offset, type, unit, meaning) of each display-values field."""
+DISPLAY_FRAME_FORMAT = "<qqqqff"
+"""The display's per-frame report (``display/frame``, 40 bytes little-endian)."""
+DISPLAY_FRAME_SCHEMA = "hoexp.DisplayFrame/1"
+DISPLAY_FRAME_FIELDS: tuple[tuple[str, int, str, str, str], ...] = (
+    ("frame", 0, "int64", "", "frame number since the display process started"),
+    ("k", 8, "int64", "tick", "tick whose values the frame showed; -1 on a between-run screen"),
+    ("flip_ns", 16, "int64", "ns", "wall clock (Unix ns) right after the frame was flipped"),
+    ("published_ns", 24, "int64", "ns", "published_ns of the values shown (0 on a between-run screen)"),
+    ("draw_ms", 32, "float32", "ms", "time to draw and flip the frame"),
+    ("period_ms", 36, "float32", "ms", "the display's nominal frame period (1 / refresh rate)"),
+)
+"""(name, byte offset, type, unit, meaning) of each display-frame field."""
 
 
 @dataclass(frozen=True)
@@ -138,6 +169,43 @@ INTERFACES: dict[str, Interface] = {
             "hoexp.RecordingClosed/1",
             "once per run, after its file is closed",
             "path, plan, subject, condition, run_id, run_kind, status (+ reason, rms_e_deg deg)",
+        ),
+        Interface(
+            "display/screen",
+            "loop",
+            "put",
+            _JSON,
+            "hoexp.DisplayScreen/1",
+            "when the participant's screen changes: countdown before a run, tracking, feedback after it",
+            "screen (waiting, countdown, tracking, feedback, break), title, subtitle, seconds s, display, "
+            "full_scale_deg deg, rms_e_deg deg, history deg",
+        ),
+        Interface(
+            "display/values",
+            "loop",
+            "put",
+            _BINARY,
+            DISPLAY_VALUES_SCHEMA,
+            "every tick (100 Hz) of a run with the session display",
+            "DISPLAY_VALUES: k, t s, e deg, f_t deg, x deg, published_ns (Unix ns)",
+        ),
+        Interface(
+            "display/frame",
+            "display",
+            "put",
+            _BINARY,
+            DISPLAY_FRAME_SCHEMA,
+            "every frame the display process draws (its refresh rate, e.g. 60 Hz)",
+            "DISPLAY_FRAME: frame, k shown, flip_ns (Unix ns), published_ns of the values, draw_ms, period_ms",
+        ),
+        Interface(
+            "display/alive",
+            "display",
+            "token",
+            "",
+            "",
+            "declared while the participant's display process runs",
+            "a liveliness token, no payload",
         ),
         Interface(
             "analysis/summary",

@@ -22,6 +22,7 @@ PACKAGE_DIR = Path(str(resources.files("hoexp.interfaces")))
 _HEADERS = {
     "hoexp/tick_sample.proto": "One tick of a run: the /tick channel of a hoexp recording (MCAP, protobuf), 100 Hz.",
     "hoexp/run_info.proto": "Who, what and how of a run: the /run/info channel of a hoexp recording (one message).",
+    "hoexp/display_frame.proto": "A frame of the session display: the /display/frame channel of a hoexp recording.",
     "foxglove/Log.proto": "Events of a run (/run/events): Foxglove's well-known Log message, as hoexp embeds it.",
 }
 _GENERATED = (
@@ -36,6 +37,14 @@ def _comments() -> dict[str, str]:
     notes = {f"hoexp.TickSample.{name}": sig.name_with_unit for name, sig in SIGNALS.items()}
     notes["hoexp.RunInfo.extra_json"] = "JSON object text: every other key of the run's info"
     notes["hoexp.RunInfo.start_time_iso"] = "UTC, microseconds: the wall clock at run time 0"
+    for name, unit in (("flip_ns", "ns"), ("published_ns", "ns"), ("received_ns", "ns"), ("draw_ms", "ms")):
+        notes[f"hoexp.DisplayFrame.{name}"] = unit
+    notes["hoexp.DisplayFrame.flip_ns"] = "wall clock (Unix ns) right after the flip"
+    notes["hoexp.DisplayFrame.published_ns"] = "wall clock (Unix ns) when the loop put the values shown; 0: none"
+    notes["hoexp.DisplayFrame.received_ns"] = "wall clock (Unix ns) when the loop received this report"
+    notes["hoexp.DisplayFrame.k"] = "tick whose values were shown; -1: a between-run screen"
+    notes["hoexp.DisplayFrame.draw_ms"] = "time to draw and flip, ms"
+    notes["hoexp.DisplayFrame.period_ms"] = "the display's nominal frame period, ms"
     notes["foxglove.Log.name"] = "the event kind: run_start, fault, run_end, recovered"
     notes["foxglove.Log.message"] = "JSON text of the event's details, 'kind' first"
     return notes
@@ -104,13 +113,13 @@ def motion_header() -> str:
 
 def expected() -> dict[str, str]:
     """Every generated file, by its path below ``hoexp/interfaces/``."""
-    from hoexp.recording.schema import Log, RunInfo, TickSampleMsg, file_descriptor_set
+    from hoexp.recording.schema import DisplayFrameMsg, Log, RunInfo, TickSampleMsg, file_descriptor_set
 
     files = {
         f"json/{schema_file(name)}": json.dumps(json_schema(name), indent=2, ensure_ascii=False) + "\n"
         for name in MESSAGES
     }
-    sets = [file_descriptor_set(cls) for cls in (TickSampleMsg, RunInfo, Log)]
+    sets = [file_descriptor_set(cls) for cls in (TickSampleMsg, RunInfo, DisplayFrameMsg, Log)]
     files.update({f"proto/{name}": text for name, text in proto_files(sets).items()})
     files["motion.h"] = motion_header()
     return files

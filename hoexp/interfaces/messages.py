@@ -20,6 +20,8 @@ __all__ = [
     "MESSAGES",
     "AnalysisError",
     "AnalysisSummary",
+    "DisplayFigures",
+    "DisplayScreen",
     "LoopStatus",
     "LoopStatusIdle",
     "LoopStatusRunning",
@@ -44,6 +46,59 @@ class PlatformRejected(_Message):
     count: int = Field(ge=1, description="setpoints refused for this reason since the platform started")
 
 
+SCREENS = ("waiting", "countdown", "tracking", "feedback", "break")
+"""The participant's screens (``display/screen``)."""
+MAX_TEXT = 200
+"""Longest title or subtitle a display accepts, characters."""
+MAX_HISTORY = 100
+"""Most earlier RMS values a feedback screen shows."""
+
+Text = Annotated[str, Field(max_length=MAX_TEXT)]
+Degrees = Annotated[float, Field(ge=-1e6, le=1e6, allow_inf_nan=False)]
+
+
+class DisplayScreen(_Message):
+    """display/screen: what the participant's display shows until the next screen command."""
+
+    screen: Literal["waiting", "countdown", "tracking", "feedback", "break"] = Field(
+        description="waiting for the next run; get-ready countdown; the tracking display (drawn from "
+        "display/values); RMS feedback with the trend; a break with the time left"
+    )
+    title: Text = Field(default="", description="the screen's title, e.g. 'Get ready' or 'C3 training 1'")
+    subtitle: Text = Field(default="", description="a second line")
+    seconds: float | None = Field(
+        default=None,
+        ge=0,
+        le=3600,
+        allow_inf_nan=False,
+        description="countdown and break: s left from receipt; feedback: s shown before 'waiting'",
+    )
+    display: Literal["compensatory", "pursuit"] = Field(
+        default="compensatory", description="countdown/tracking: the condition's display"
+    )
+    full_scale_deg: float = Field(
+        default=10.0, gt=0, le=180, allow_inf_nan=False, description="countdown/tracking: half-width of the scale, deg"
+    )
+    rms_e_deg: float | None = Field(
+        default=None, ge=0, le=1e6, allow_inf_nan=False, description="feedback: this run's RMS error, deg; null: none"
+    )
+    history: list[Degrees | None] = Field(
+        default_factory=list, max_length=MAX_HISTORY, description="feedback: earlier RMS errors, deg, oldest first"
+    )
+
+
+class DisplayFigures(_Message):
+    """The display-frame figures of one run (from the display/frame messages it recorded)."""
+
+    frames: int = Field(ge=0, description="tracking frames drawn during the run")
+    interval_median_ms: float | None = Field(description="median interval between those frames' flips, ms")
+    interval_max_ms: float | None = Field(description="largest interval between flips, ms")
+    dropped_frames: int = Field(ge=0, description="intervals longer than 1.5 nominal frame periods")
+    lag_median_ms: float | None = Field(description="median time from the values' publication to the flip, ms")
+    lag_p95_ms: float | None = Field(description="95th percentile of that lag, ms")
+    lag_max_ms: float | None = Field(description="largest lag, ms")
+
+
 class RecordingClosed(_Message):
     """recording/closed: a run's file is closed (the analysis service picks up completed measurement runs)."""
 
@@ -57,6 +112,9 @@ class RecordingClosed(_Message):
     reason: str | None = Field(default=None, description="why the run is invalid or aborted ('' if completed)")
     rms_e_deg: float | None = Field(default=None, description="RMS tracking error of the window, deg; null if none")
     recording_error: str | None = Field(default=None, description="the write error that stopped the recording")
+    display_frames: DisplayFigures | None = Field(
+        default=None, description="with the session display (hoexp run --display session): its frame figures"
+    )
 
 
 class LoopStatusRunning(_Message):
@@ -126,6 +184,7 @@ MESSAGES: dict[str, Any] = {
     "hoexp.RecordingClosed/1": RecordingClosed,
     "hoexp.AnalysisSummary/1": AnalysisSummary,
     "hoexp.AnalysisError/1": AnalysisError,
+    "hoexp.DisplayScreen/1": DisplayScreen,
 }
 """Schema name (as in the zenoh encoding) -> model."""
 

@@ -20,6 +20,7 @@ from pydantic import AliasChoices, BaseModel, ConfigDict, Field, model_validator
 from hoexp.errors import PlanError
 from hoexp.plan.design import latin_square_problems, williams_design
 from hoexp.plan.names import SAFE_NAME
+from hoexp.plan.window import WindowSettings
 
 """Names that become folder names (plan, subject, condition): no separators, no dots first."""
 
@@ -304,6 +305,8 @@ class DisplaySettings(_Strict):
     """Primary flight display scale: the error/target/output indicators span +-full_scale_deg."""
 
     full_scale_deg: PositiveFloat = 10.0
+    window: WindowSettings = WindowSettings()
+    """The session display's window (``hoexp display``): full screen, size, monitor, refresh rate."""
 
 
 class Plan(_Strict):

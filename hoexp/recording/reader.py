@@ -22,7 +22,15 @@ from mcap.records import Channel
 
 from hoexp.errors import RecordingError
 from hoexp.recording.scan import Scan, scan_file
-from hoexp.recording.schema import LEVELS, LOG_SCHEMA, RUN_INFO_SCHEMA, TICK_SCHEMA, message_class
+from hoexp.recording.schema import (
+    DISPLAY_FRAME_FIELDS,
+    DISPLAY_FRAME_SCHEMA,
+    LEVELS,
+    LOG_SCHEMA,
+    RUN_INFO_SCHEMA,
+    TICK_SCHEMA,
+    message_class,
+)
 from hoexp.sim.signals import TICK_FIELDS
 
 __all__ = ["Run", "expand_paths", "iter_runs", "read_run"]
@@ -55,6 +63,10 @@ class Run:
         Wall time of run time 0, ns since the Unix epoch.
     notes : list of str
         What was wrong with the file, if anything (why recovery was needed, missing fields).
+    frames : dict of str to numpy.ndarray
+        The session display's frame reports (``/display/frame``), one array per field of
+        :data:`~hoexp.recording.schema.DISPLAY_FRAME_FIELDS` (``draw_ms``, ``period_ms`` float64,
+        the rest int64), in frame order; empty arrays for a run without the session display.
     """
 
     path: Path
@@ -66,6 +78,7 @@ class Run:
     tick_rate_hz: float | None = None
     start_time_ns: int | None = None
     notes: list[str] = field(default_factory=list)
+    frames: dict[str, np.ndarray] = field(default_factory=dict)
 
     @property
     def n_ticks(self) -> int:
@@ -140,6 +153,29 @@ def _decode_run_info(scan: Scan) -> tuple[dict[str, Any], int | None]:
             start = values.get("start_time_ns")
             return values, int(start) if start and start.isdigit() else None
     return {}, None
+
+
+def _decode_frames(scan: Scan) -> dict[str, np.ndarray]:
+    names = [name for name, _ in DISPLAY_FRAME_FIELDS]
+    channel = scan.channel("/display/frame")
+    schema = scan.schemas.get(channel.schema_id) if channel else None
+    rows = []
+    if channel is not None and schema is not None and schema.name == DISPLAY_FRAME_SCHEMA:
+        cls = message_class(schema)
+        known = [n for n in names if n in cls.DESCRIPTOR.fields_by_name]
+        parse = cls.FromString
+        for message in scan.messages:
+            if message.channel_id == channel.id:
+                msg = parse(message.data)
+                rows.append([getattr(msg, n) if n in known else 0 for n in names])
+    columns = list(zip(*rows)) if rows else [()] * len(names)
+    frames = {
+        n: np.array(c, dtype=np.float64 if n in ("draw_ms", "period_ms") else np.int64) for n, c in zip(names, columns)
+    }
+    if len(frames["frame"]) > 1:
+        order = np.argsort(frames["frame"], kind="stable")
+        frames = {n: v[order] for n, v in frames.items()}
+    return frames
 
 
 def _decode_events(scan: Scan, start_ns: int) -> list[dict[str, Any]]:
@@ -228,6 +264,7 @@ def _decode(scan: Scan) -> Run:
         tick_rate_hz=float(tick_rate) if tick_rate else None,
         start_time_ns=start_ns,
         notes=notes,
+        frames=_decode_frames(scan),
     )
 
 

@@ -17,6 +17,8 @@ Messages
     ``k`` is ``int64``, ``in_window`` is ``bool``, every other field is ``double``.
 ``hoexp.RunInfo``
     Who, what and how of the run (see :data:`RUN_INFO_FIELDS`).
+``hoexp.DisplayFrame``
+    One frame of the session display (``/display/frame``), see :data:`DISPLAY_FRAME_FIELDS`.
 ``foxglove.Log``
     One event: ``name`` is the event kind, ``message`` the JSON text of its details.
 
@@ -43,6 +45,9 @@ from hoexp.sim.signals import SIGNALS, TICK_FIELDS
 
 __all__ = [
     "LEVELS",
+    "DISPLAY_FRAME_FIELDS",
+    "DISPLAY_FRAME_SCHEMA",
+    "DisplayFrameMsg",
     "LOG_SCHEMA",
     "Log",
     "RUN_INFO_FIELDS",
@@ -64,6 +69,8 @@ TICK_SCHEMA = "hoexp.TickSample"
 """Full name of the per-tick message (schema name in the MCAP file)."""
 RUN_INFO_SCHEMA = "hoexp.RunInfo"
 """Full name of the run-information message."""
+DISPLAY_FRAME_SCHEMA = "hoexp.DisplayFrame"
+"""Full name of the per-frame message of the session display (``/display/frame``)."""
 LOG_SCHEMA = "foxglove.Log"
 """Full name of Foxglove's log message, used for events."""
 
@@ -85,6 +92,19 @@ RUN_INFO_FIELDS: tuple[tuple[str, int], ...] = (
     ("extra_json", _F.TYPE_STRING),
 )
 """``hoexp.RunInfo`` fields as (name, protobuf type), field numbers 1..13 in this order."""
+
+DISPLAY_FRAME_FIELDS: tuple[tuple[str, int], ...] = (
+    ("frame", _F.TYPE_INT64),
+    ("k", _F.TYPE_INT64),
+    ("flip_ns", _F.TYPE_INT64),
+    ("published_ns", _F.TYPE_INT64),
+    ("draw_ms", _F.TYPE_DOUBLE),
+    ("period_ms", _F.TYPE_DOUBLE),
+    ("received_ns", _F.TYPE_INT64),
+)
+"""``hoexp.DisplayFrame`` fields, numbers 1..7: the display's report (``hoexp.DisplayFrame/1`` on
+zenoh: frame number, tick k shown, flip wall time ns, publication wall time ns of the values shown,
+draw time ms, nominal frame period ms) and the loop's receipt wall time, ns."""
 
 TICK_UNITS: dict[str, str] = {name: sig.unit for name, sig in SIGNALS.items()}
 """Unit of each tick field (from :data:`hoexp.sim.signals.SIGNALS`); written to the ``/tick`` channel metadata."""
@@ -127,11 +147,14 @@ _POOL.Add(
     )
 )
 _POOL.Add(_file_proto("hoexp/run_info.proto", "RunInfo", RUN_INFO_FIELDS))
+_POOL.Add(_file_proto("hoexp/display_frame.proto", "DisplayFrame", DISPLAY_FRAME_FIELDS))
 
 TickSampleMsg: Any = message_factory.GetMessageClass(_POOL.FindMessageTypeByName(TICK_SCHEMA))
 """Message class of ``hoexp.TickSample``."""
 RunInfo: Any = message_factory.GetMessageClass(_POOL.FindMessageTypeByName(RUN_INFO_SCHEMA))
 """Message class of ``hoexp.RunInfo``."""
+DisplayFrameMsg: Any = message_factory.GetMessageClass(_POOL.FindMessageTypeByName(DISPLAY_FRAME_SCHEMA))
+"""Message class of ``hoexp.DisplayFrame``."""
 
 
 def _descriptor_set(file: FileDescriptor) -> bytes:

@@ -42,6 +42,10 @@ class ThreadedWriter:
             raise self.writer.failure
         self._q.put(("write_tick", (sample,), {}))
 
+    def write_frame(self, frame) -> None:
+        """Queue a display frame report (from any thread: the queue is thread-safe)."""
+        self._q.put(("write_frame", (frame,), {}))
+
     def write_event(self, t_s: float, kind: str, **kwargs) -> None:
         self._q.put(("write_event", (t_s, kind), kwargs))
 

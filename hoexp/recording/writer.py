@@ -44,11 +44,13 @@ from hoexp import __version__
 from hoexp.errors import RecordingError
 from hoexp.recording.salvage import Reserve, seal
 from hoexp.recording.schema import (
+    DISPLAY_FRAME_SCHEMA,
     LEVELS,
     LOG_SCHEMA,
     RUN_INFO_SCHEMA,
     TICK_SCHEMA,
     TICK_UNITS,
+    DisplayFrameMsg,
     Log,
     RunInfo,
     TickSampleMsg,
@@ -182,6 +184,7 @@ class RunWriter:
         tick_schema = w.register_schema(TICK_SCHEMA, "protobuf", file_descriptor_set(TickSampleMsg))
         info_schema = w.register_schema(RUN_INFO_SCHEMA, "protobuf", file_descriptor_set(RunInfo))
         log_schema = w.register_schema(LOG_SCHEMA, "protobuf", file_descriptor_set(Log))
+        frame_schema = w.register_schema(DISPLAY_FRAME_SCHEMA, "protobuf", file_descriptor_set(DisplayFrameMsg))
         units = {name: TICK_UNITS.get(name, "") for name in TICK_FIELDS}
         self._tick_cid = w.register_channel(
             "/tick",
@@ -191,6 +194,8 @@ class RunWriter:
         )
         self._info_cid = w.register_channel("/run/info", "protobuf", info_schema)
         self._event_cid = w.register_channel("/run/events", "protobuf", log_schema)
+        self._frame_cid = w.register_channel("/display/frame", "protobuf", frame_schema)
+        self.frames_written = 0
         meta = {str(key): metadata_str(value) for key, value in info.items()}
         meta.update(
             start_time_ns=str(self.start_time_ns),
@@ -234,6 +239,32 @@ class RunWriter:
         if t >= self._next_flush_t:
             self._flush_now()
             self._next_flush_t = t + self.flush_interval_s
+
+    def write_frame(self, frame: Mapping[str, Any]) -> None:
+        """Append one frame report of the session display to ``/display/frame``.
+
+        Parameters
+        ----------
+        frame : mapping
+            The :data:`~hoexp.recording.schema.DISPLAY_FRAME_FIELDS` values; its log time is
+            ``flip_ns`` (wall clock, Unix ns).
+
+        Raises
+        ------
+        RecordingError
+            If the writer is closed or the disk write fails.
+        """
+        if self.failure is not None:
+            raise self.failure
+        if self._closed:
+            raise RecordingError(f"recording {self.path} is closed; cannot write a display frame")
+        ns = int(frame["flip_ns"])
+        data = DisplayFrameMsg(**frame).SerializeToString()
+        try:
+            self._add(self._frame_cid, ns, data, ns, self.frames_written & 0xFFFFFFFF)
+        except OSError as err:
+            raise self._failed(err) from None
+        self.frames_written += 1
 
     def write_event(self, t_s: float, kind: str, *, level: str = "INFO", **details: Any) -> None:
         """Append one event to the ``/run/events`` channel as a ``foxglove.Log``.

@@ -9,10 +9,13 @@ what that role publishes:
 role        processes                                   may put (``hoexp/<station>/...``)
 ==========  ==========================================  =============================================
 loop        ``hoexp run``, ``hoexp session``,           ``motion/setpoint``, ``loop/status``,
-            ``hoexp console`` (the session runner)      ``recording/closed``
+            ``hoexp console`` (the session runner)      ``recording/closed``, ``display/screen``,
+                                                        ``display/values``
 platform    ``hoexp platform`` or a lab's own bridge    ``platform/state``, ``platform/rejected``,
                                                         the liveliness token ``platform/alive``
 analysis    ``hoexp analysis-service``                  ``analysis/summary``, ``analysis/error``
+display     ``hoexp display``                           ``display/frame``, the liveliness token
+                                                        ``display/alive``
 viewer      dashboards, replay, a colleague's laptop    nothing (reads every station key)
 ==========  ==========================================  =============================================
 
@@ -48,6 +51,7 @@ _PROCESSES = {
     "loop": "hoexp run / session / console",
     "platform": "hoexp platform or a lab's platform bridge",
     "analysis": "hoexp analysis-service",
+    "display": "hoexp display (the participant's screen)",
     "viewer": "read-only clients",
 }
 ROLES: dict[str, Role] = {

@@ -3,8 +3,10 @@
 The operator console starts this process for every run it decides on; it can also be run
 by hand. It wires the parts together: a stick source (simulated pilot, joystick or
 keyboard/mouse), the platform (the ``hoexp platform`` process over zenoh, or the in-process
-model), the clock, the PFD (drawn on its own thread at the display's rate) and the zenoh
-status and announcement keys. Live status goes to ``hoexp/<station>/loop/status`` five times
+model), the clock, the PFD (``--display window``: a window of this process, drawn on its own
+thread at the display's rate; ``--display session``: the ``hoexp display`` process that lives
+for the session, fed over zenoh, :mod:`hoexp.station.display_link`) and the zenoh status and
+announcement keys. Live status goes to ``hoexp/<station>/loop/status`` five times
 a second; the closed recording is announced on ``hoexp/<station>/recording/closed``.
 Exit status: 0 completed, 3 invalid, 130 aborted (SIGINT or SIGTERM end the run cleanly).
 """
@@ -25,6 +27,7 @@ from hoexp.plan import Plan
 from hoexp.recording.paths import run_folder
 
 EXIT_STATUS = {"completed": 0, "invalid": 3, "aborted": 130}
+DISPLAY_MODES = ("none", "window", "session")
 
 
 @dataclass
@@ -33,7 +36,8 @@ class StationOptions:
     speed: float = 1.0
     platform: str = "zenoh"
     pilot: str = "model"
-    display: bool = False
+    display: str = "none"
+    """``none``, ``window`` (a window per run, in this process) or ``session`` (the ``hoexp display`` process)."""
     station: str = "lab"
     f_n: float | None = None
     joystick_index: int = 0
@@ -80,10 +84,17 @@ class StatusPublisher:
         self.max_late = 0.0
         self.overruns = 0
         self.display = None
+        self.session_display = None
         self.live = None
 
     def __call__(self, s) -> None:
         self.max_late = max(self.max_late, s.tick_lateness)
+        if self.session_display is not None:  # first: the participant sees it soonest
+            self.session_display.put_values(s)
+            if self.session_display.lost:
+                from hoexp.sim.clock import StopRun
+
+                raise StopRun("the participant's display process (hoexp display) vanished mid-run")
         if self.live is not None:
             self.live(s)
         if self.display is not None:
@@ -143,6 +154,21 @@ def _run_one(plan, text, sha, subject, nxt, recordings, opts, zsession, log, mak
     from hoexp.station.realtime import RealTimeClock
 
     check_recordings_folder(recordings)
+    mode = {True: "window", False: "none"}.get(opts.display, opts.display)
+    if mode not in DISPLAY_MODES:
+        raise HoexpError(f"--display {mode!r} is not a display mode (allowed: {', '.join(DISPLAY_MODES)})")
+    if mode == "session" and (zsession is None or opts.clock != "realtime"):
+        raise HoexpError("--display session needs zenoh and --clock realtime (the display runs in real time)")
+    screen = None
+    if mode == "session":  # refused here, before anything is opened or recorded, if the display is not up
+        from hoexp.station.display_link import SessionDisplay
+
+        screen = SessionDisplay(zsession, opts.station)
+        try:
+            screen.require_alive()
+        except HoexpError:
+            screen.close()
+            raise
     f_n = plan.simulated_pilot.remnant.f_n if opts.f_n is None and plan.simulated_pilot else (opts.f_n or 0.0)
     needs_motion = plan.conditions[nxt.condition].has_motion
     link = None
@@ -180,7 +206,14 @@ def _run_one(plan, text, sha, subject, nxt, recordings, opts, zsession, log, mak
     if make_live is not None:
         status.live = make_live(spec)
     render = None
-    if opts.display:
+    if screen is not None:
+        status.session_display = screen
+        look = dict(display=plan.conditions[nxt.condition].display, full_scale_deg=plan.display.full_scale_deg)
+        countdown = dict(title="Get ready", subtitle=f"{nxt.condition}: {nxt.kind} run {nxt.index}")
+        screen.show("countdown", seconds=opts.countdown_s, **countdown, **look)
+        time.sleep(opts.countdown_s)
+        screen.show("tracking", **look)
+    if mode == "window":
         from hoexp.station.pfd import PrimaryFlightDisplay, open_window
         from hoexp.station.pfd_render import RenderLoop
 
@@ -194,7 +227,10 @@ def _run_one(plan, text, sha, subject, nxt, recordings, opts, zsession, log, mak
     previous = signal.signal(signal.SIGTERM, _interrupt)
     result = None
     try:
-        result = execute_run(spec, path, source, platform, clock=clock, on_tick=status)
+        hooks = {}
+        if screen is not None:
+            hooks = dict(on_start=screen.attach, end_details=lambda: {"display_frames": screen.detach()})
+        result = execute_run(spec, path, source, platform, clock=clock, on_tick=status, **hooks)
     except KeyboardInterrupt:
         result = None
     finally:
@@ -207,6 +243,20 @@ def _run_one(plan, text, sha, subject, nxt, recordings, opts, zsession, log, mak
                 render.show_feedback(result.rms_e_deg, f"{nxt.condition} {nxt.kind} {nxt.index}", history)
                 time.sleep(opts.countdown_s)
             render.stop()
+        if screen is not None:
+            figures = screen.detach()
+            history = finite(rms_history(_progress(plan, subject, recordings), nxt.condition))
+            rms = result.rms_e_deg if result is not None else float("nan")
+            if history and np.isfinite(rms) and abs(history[-1] - rms) < 1e-9:
+                history = history[:-1]  # this run, already counted in the session's progress
+            screen.show(
+                "feedback",
+                title=f"{nxt.condition} {nxt.kind} {nxt.index}",
+                seconds=opts.countdown_s,
+                rms_e_deg=rms if np.isfinite(rms) else None,
+                history=history[-100:],
+            )
+            screen.close()
         if link is not None:
             link.close()
         if status.live is not None:
@@ -220,12 +270,20 @@ def _run_one(plan, text, sha, subject, nxt, recordings, opts, zsession, log, mak
         out.update(status=result.status, reason=result.reason, rms_e_deg=result.rms_e_deg)
         if result.recording_error:
             out.update(recording_error=result.recording_error)
+    if screen is not None:
+        out.update(display_frames=figures)
     if zsession is not None:
         from hoexp.station.transport import key, publish_json
 
         publish_json(zsession, key(opts.station, "recording", "closed"), out)
         publish_json(zsession, key(opts.station, "loop", "status"), dict(state="idle", last=out))
     return out
+
+
+def _progress(plan, subject, recordings):
+    from hoexp.experiment.session import session_progress
+
+    return session_progress(plan, subject, recordings)[0]
 
 
 def rms_history(progress, condition: str) -> list[float]:
