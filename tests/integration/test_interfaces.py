@@ -21,7 +21,15 @@ import pytest
 from conftest import free_port
 from google.protobuf import descriptor_pb2
 
-from hoexp.interfaces import INTERFACES, MOTION_FIELDS, MOTION_FORMAT, MOTION_SIZE, role_keys
+from hoexp.interfaces import (
+    DISPLAY_FRAME_FORMAT,
+    DISPLAY_VALUES_FORMAT,
+    INTERFACES,
+    MOTION_FIELDS,
+    MOTION_FORMAT,
+    MOTION_SIZE,
+    role_keys,
+)
 from hoexp.interfaces.generate import PACKAGE_DIR, check, proto_files
 from hoexp.interfaces.messages import MESSAGES, schema_file
 from hoexp.interfaces.proto import scalar_type_name
@@ -62,11 +70,16 @@ def test_shipped_protos_match_the_descriptors_embedded_in_a_recording(tmp_path):
         "/tick": "hoexp.TickSample",
         "/run/info": "hoexp.RunInfo",
         "/run/events": "foxglove.Log",
+        "/display/frame": "hoexp.DisplayFrame",
     }
     sets = [data for _, data in embedded.values()]
     rendered = proto_files(sets)
     shipped = {p.relative_to(PACKAGE_DIR / "proto").as_posix() for p in (PACKAGE_DIR / "proto").rglob("*.proto")}
-    assert shipped == set(rendered) == {"hoexp/tick_sample.proto", "hoexp/run_info.proto", "foxglove/Log.proto"}
+    assert (
+        shipped
+        == set(rendered)
+        == {"hoexp/tick_sample.proto", "hoexp/run_info.proto", "hoexp/display_frame.proto", "foxglove/Log.proto"}
+    )
     for name, text in rendered.items():
         assert (PACKAGE_DIR / "proto" / name).read_text(encoding="utf-8") == text, name
     # and independently of the renderer: the shipped text parsed back gives the descriptors' fields
@@ -240,6 +253,7 @@ def test_json_schemas_use_only_what_the_check_below_understands():
 KNOWN_KEYWORDS = {
     "$schema", "$id", "$defs", "$ref", "title", "description", "default", "type", "properties", "required",
     "additionalProperties", "items", "anyOf", "oneOf", "discriminator", "const", "enum", "minimum",
+    "maximum", "exclusiveMinimum", "maxLength", "maxItems",
 }  # fmt: skip
 _TYPES = {
     "string": lambda v: isinstance(v, str),
@@ -283,6 +297,14 @@ def schema_errors(value, schema, root=None, at="$") -> list[str]:
         errors.append(f"{at}: {value!r} not in {schema['enum']}")
     if "minimum" in schema and _TYPES["number"](value) and value < schema["minimum"]:
         errors.append(f"{at}: {value!r} < {schema['minimum']}")
+    if "maximum" in schema and _TYPES["number"](value) and value > schema["maximum"]:
+        errors.append(f"{at}: {value!r} > {schema['maximum']}")
+    if "exclusiveMinimum" in schema and _TYPES["number"](value) and value <= schema["exclusiveMinimum"]:
+        errors.append(f"{at}: {value!r} <= {schema['exclusiveMinimum']}")
+    if "maxLength" in schema and isinstance(value, str) and len(value) > schema["maxLength"]:
+        errors.append(f"{at}: longer than {schema['maxLength']}")
+    if "maxItems" in schema and isinstance(value, list) and len(value) > schema["maxItems"]:
+        errors.append(f"{at}: more than {schema['maxItems']} items")
     if isinstance(value, dict):
         props = schema.get("properties", {})
         errors += [f"{at}: missing {k!r}" for k in schema.get("required", []) if k not in value]
@@ -342,6 +364,10 @@ def check_message(key: str, encoding: str, payload: bytes) -> dict:
     assert encoding == iface.encoding_text, (key, encoding)
     if iface.schema == "hoexp.Motion/1":
         assert len(payload) == MOTION_SIZE
+        return {}
+    binary = {"hoexp.DisplayValues/1": DISPLAY_VALUES_FORMAT, "hoexp.DisplayFrame/1": DISPLAY_FRAME_FORMAT}
+    if iface.schema in binary:
+        assert len(payload) == struct.calcsize(binary[iface.schema]), (key, len(payload))
         return {}
     value = json.loads(payload)  # strict JSON: Python's reader accepts NaN, so check the text too
     assert not re.search(rb"\bNaN\b|\bInfinity\b", payload), payload
@@ -444,7 +470,8 @@ def test_messages_of_a_real_station_match_the_shipped_schemas(short_plan, tmp_pa
             continue
         seen.setdefault(k, []).append(check_message(k, enc, payload))
     assert ours["motion/setpoint"] == 2
-    assert set(seen) == set(INTERFACES) - {"platform/alive"}, set(seen)
+    display_keys = {k for k in INTERFACES if k.startswith("display/")}  # no session display in this run
+    assert set(seen) == set(INTERFACES) - {"platform/alive"} - display_keys, set(seen)
     assert len(seen["motion/setpoint"]) >= 350 and len(seen["platform/state"]) >= 350  # 100 Hz over 3.56 s
     statuses = [m["state"] for m in seen["loop/status"]]
     assert statuses.count("running") >= 15 and statuses[-1] == "idle"

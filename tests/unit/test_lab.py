@@ -22,13 +22,19 @@ def test_each_station_key_is_put_by_exactly_one_role_and_reads_are_for_every_rol
         "hoexp/simona/motion/setpoint": ["loop-put"],
         "hoexp/simona/loop/status": ["loop-put"],
         "hoexp/simona/recording/closed": ["loop-put"],
+        "hoexp/simona/display/screen": ["loop-put"],
+        "hoexp/simona/display/values": ["loop-put"],
+        "hoexp/simona/display/frame": ["display-put"],
         "hoexp/simona/platform/state": ["platform-put"],
         "hoexp/simona/platform/rejected": ["platform-put"],
         "hoexp/simona/analysis/summary": ["analysis-put"],
         "hoexp/simona/analysis/error": ["analysis-put"],
     }
     tokens = [r for r in acl["rules"] if r["flows"] == ["ingress"] and "liveliness_token" in r["messages"]]
-    assert [(r["id"], r["key_exprs"]) for r in tokens] == [("platform-token", ["hoexp/simona/platform/alive"])]
+    assert [(r["id"], r["key_exprs"]) for r in tokens] == [
+        ("platform-token", ["hoexp/simona/platform/alive"]),
+        ("display-token", ["hoexp/simona/display/alive"]),
+    ]
     subjects = {s["id"]: s["cert_common_names"] for s in acl["subjects"]}
     assert subjects["lab"] == sorted(ROLES) and subjects["loop"] == ["loop"]
     assert all(k.startswith("hoexp/simona/") for r in acl["rules"] for k in r["key_exprs"])
