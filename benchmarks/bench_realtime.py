@@ -1,7 +1,12 @@
 """Real-time loop benchmark (issue 4): a full-length run through the platform process over zenoh
 with the PFD drawn (offscreen, 60 Hz, on its own thread).
 
-    .venv/bin/python benchmarks/bench_realtime.py [--condition C3] [--seconds 90]
+    .venv/bin/python benchmarks/bench_realtime.py [--condition C3] [--seconds 90] [--display MODE]
+
+``--display inprocess`` (default; the old way, ``hoexp run --display window``): the PFD drawn on a
+thread of the loop process. ``--display session`` (issue 15): the ``hoexp display`` process draws
+(SDL dummy driver), the loop puts the per-tick values over zenoh; also reports the cost of that
+put and the display's frame figures. ``--display none``: no PFD.
 
 Reports tick start lateness p50/p99/max, overruns, the loop process's CPU use (all its
 threads: tick, MCAP writer, PFD, zenoh) and the setpoint -> platform state round trip over
@@ -33,8 +38,13 @@ def main() -> None:
     ap.add_argument("--plan", default=str(ROOT / "experiment_plans" / "roggenkamper2016_yaw.yaml"))
     ap.add_argument("--condition", default="C3")
     ap.add_argument("--seconds", type=float, default=90.0, help="run length (run-in + window), s")
-    ap.add_argument("--no-display", action="store_true")
+    ap.add_argument(
+        "--display", choices=["none", "inprocess", "session"], default="inprocess", help="who draws the PFD"
+    )
+    ap.add_argument("--no-display", action="store_true", help="same as --display none")
     args = ap.parse_args()
+    if args.no_display:
+        args.display = "none"
 
     from hoexp.experiment.run import RunSpec, execute_run
     from hoexp.plan import load_plan, parse_plan, plan_sha256
@@ -67,8 +77,31 @@ def main() -> None:
     link.require_alive(10)
     link.round_trips = []
     on_tick = None
-    render = None
-    if not args.no_display:
+    render = screen = display_proc = None
+    put_s: list[float] = []
+    if args.display == "session":
+        from hoexp.station.display_link import SessionDisplay
+
+        display_proc = subprocess.Popen(
+            [sys.executable, "-m", "hoexp", "display", args.plan, "--windowed", "--endpoint", endpoint],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+        )
+        while "display ready" not in (display_proc.stdout.readline() or "display ready"):
+            pass
+        screen = SessionDisplay(zs, "lab")
+        screen.require_alive(20)
+        look = dict(display=plan.conditions[args.condition].display, full_scale_deg=plan.display.full_scale_deg)
+        screen.show("tracking", **look)
+        perf = time.perf_counter
+
+        def on_tick(s):
+            t = perf()
+            screen.put_values(s)
+            put_s.append(perf() - t)
+
+    if args.display == "inprocess":
         from hoexp.station.pfd import PrimaryFlightDisplay
         from hoexp.station.pfd_render import RenderLoop
 
@@ -79,12 +112,22 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "bench.mcap"
         r0, t0 = resource.getrusage(resource.RUSAGE_SELF), time.perf_counter()
-        result = execute_run(spec, path, source, link, clock=RealTimeClock(plan.timing.tick_rate_hz), on_tick=on_tick)
+        hooks = {} if screen is None else dict(on_start=screen.attach)
+        clock = RealTimeClock(plan.timing.tick_rate_hz)
+        result = execute_run(spec, path, source, link, clock=clock, on_tick=on_tick, **hooks)
+        figures = screen.detach() if screen is not None else None
         r1, t1 = resource.getrusage(resource.RUSAGE_SELF), time.perf_counter()
         run = read_run(path)
     if render is not None:
         render.stop()
+    if display_proc is not None:
+        screen.close()
+        display_proc.terminate()
+        display_proc.wait(20)
+    link.close()
+    zs.close()  # an open zenoh session can keep the interpreter from exiting
     proc.terminate()
+    proc.wait(20)
     s = run.signals
     late = s["tick_lateness"] * 1e3
     cpu = (r1.ru_utime - r0.ru_utime + r1.ru_stime - r0.ru_stime) / (t1 - t0)
@@ -99,7 +142,8 @@ def main() -> None:
         f"tick compute: p50 {np.percentile(s['tick_compute'] * 1e3, 50):.3f} ms, "
         f"p99 {np.percentile(s['tick_compute'] * 1e3, 99):.3f} ms"
     )
-    print(f"loop process CPU: {cpu * 100:.1f} % of one core (tick + writer + {'PFD' if render else 'no PFD'} + zenoh)")
+    drawn = {"none": "no PFD", "inprocess": "PFD thread", "session": "values to the display process"}[args.display]
+    print(f"display: {args.display}; loop process CPU: {cpu * 100:.1f} % of one core (tick + writer + {drawn} + zenoh)")
     if rtt.size:
         d = plan.platform.delay_s * 1e3
         print(
@@ -109,6 +153,18 @@ def main() -> None:
         )
     if render is not None and getattr(render, "frames", None) is not None:
         print(f"PFD frames drawn: {render.frames}")
+    if figures is not None:
+        put_us = np.array(put_s) * 1e6
+        print(
+            f"display/values put: p50 {np.percentile(put_us, 50):.1f} us, p99 {np.percentile(put_us, 99):.1f} us, "
+            f"max {put_us.max():.1f} us ({put_us.size} puts)"
+        )
+        print(
+            f"session display: {figures['frames']} frames, interval median {figures['interval_median_ms']:.2f} ms, "
+            f"max {figures['interval_max_ms']:.2f} ms, dropped {figures['dropped_frames']}; lag tick -> flip "
+            f"median {figures['lag_median_ms']:.2f} ms, p95 {figures['lag_p95_ms']:.2f} ms, "
+            f"max {figures['lag_max_ms']:.2f} ms; recorded frames {len(run.frames['k'])}"
+        )
 
 
 if __name__ == "__main__":

@@ -231,8 +231,11 @@ def _countdown(value: float) -> float:
 
 
 def cmd_display(args) -> int:
+    import os
     import signal
     import threading
+
+    os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")  # stdout is for the "display ready" line
 
     from hoexp.experiment.headless import load_plan_arg
     from hoexp.station.display_process import DisplayProcess
