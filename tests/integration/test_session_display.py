@@ -111,3 +111,32 @@ def test_a_session_run_without_the_display_is_refused_in_one_line(tmp_path):
     assert "no participant display is alive" in done.stderr and "hoexp display PLAN" in done.stderr
     assert "Traceback" not in done.stderr
     assert not list((tmp_path / "rec").rglob("*.mcap"))
+
+
+def test_a_display_that_dies_mid_run_makes_the_run_invalid(tmp_path):
+    from hoexp.station.transport import open_session
+
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    router = open_session(endpoint)
+    got, sub = _capture(router)
+    display = _start_display(endpoint, tmp_path / "shots")
+    cmd = [sys.executable, "-m", "hoexp", "run", "smoke", "--subject", "1", "--condition", "C0", "--kind", "training"]
+    cmd += ["--index", "1", "--recordings", str(tmp_path / "rec"), "--platform", "model", "--display", "session"]
+    cmd += ["--speed", SPEED, "--countdown-s", "0.2", "--endpoint", endpoint]
+    run = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=_env())
+    try:
+        deadline = time.monotonic() + 60
+        while not any(k == "loop/status" for k, _, _ in list(got)) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        display.kill()  # no goodbye: zenoh drops its liveliness token when the connection breaks
+        out, err = run.communicate(timeout=60)
+    finally:
+        display.kill()
+        display.wait(10)
+        run.kill()
+        sub.undeclare()
+        router.close()
+    assert run.returncode == 3, out + err
+    result = json.loads(out.strip().splitlines()[-1])
+    assert result["status"] == "invalid" and "display process (hoexp display) vanished" in result["reason"]
+    assert read_run(result["path"]).end_event["status"] == "invalid"
