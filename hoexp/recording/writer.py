@@ -241,19 +241,8 @@ class RunWriter:
             self._next_flush_t = t + self.flush_interval_s
 
     def write_frame(self, frame: Mapping[str, Any]) -> None:
-        """Append one frame report of the session display to ``/display/frame``.
-
-        Parameters
-        ----------
-        frame : mapping
-            The :data:`~hoexp.recording.schema.DISPLAY_FRAME_FIELDS` values; its log time is
-            ``flip_ns`` (wall clock, Unix ns).
-
-        Raises
-        ------
-        RecordingError
-            If the writer is closed or the disk write fails.
-        """
+        """Append one session-display frame report (the :data:`~hoexp.recording.schema.DISPLAY_FRAME_FIELDS`
+        values) to ``/display/frame``, logged at its ``flip_ns`` (Unix ns); RecordingError if closed or failed."""
         if self.failure is not None:
             raise self.failure
         if self._closed:

@@ -25,6 +25,10 @@ key                                    payload         meaning
 ``hoexp/<station>/platform/rejected``  JSON            {reason, k, count}: setpoints the platform refused
 ``hoexp/<station>/loop/status``        JSON            the running run's state, 5 Hz
 ``hoexp/<station>/recording/closed``   JSON            {path, plan, subject, condition, run_id, status, ...}
+``hoexp/<station>/display/screen``     JSON            the participant's screen: countdown, tracking, feedback, ...
+``hoexp/<station>/display/values``     48 bytes        k, t, e, f_t, x, publication time: every tick (session display)
+``hoexp/<station>/display/frame``      40 bytes        per frame drawn: frame, k shown, flip and publication times
+``hoexp/<station>/display/alive``      liveliness      token held while ``hoexp display`` runs
 ``hoexp/<station>/analysis/summary``   JSON            critical c, selected orders and VAF per c
 ``hoexp/<station>/analysis/error``     JSON            {path, error}
 =====================================  ==============  ==================================
