@@ -81,6 +81,7 @@ class DisplayProcess:
         if self.screenshot_dir is not None:
             self.screenshot_dir.mkdir(parents=True, exist_ok=True)
         self.screenshots: list[Path] = []
+        self._shot_due = ""
         self._pfds: dict = {}
         self._pending = parse_screen(WAITING)  # the newest command, from zenoh's thread
         self._values = None  # the newest Values, from zenoh's thread
@@ -176,7 +177,10 @@ class DisplayProcess:
         self.frames += 1
         if changed:
             self.screen_changes += 1
-            self._screenshot(s.screen)
+            self._shot_due = s.screen
+        if self._shot_due and (s.screen != "tracking" or k >= 0):  # tracking: the first frame with values
+            self._screenshot(self._shot_due)
+            self._shot_due = ""
         return report
 
     def _screenshot(self, name: str) -> None:
