@@ -259,6 +259,7 @@ def cmd_display(args) -> int:
             pass
         finally:
             display.close()
+            print(f"display stopped: {display.frames} frames, {display.screen_changes} screens", flush=True)
             if display.drops.total:
                 print(f"display: dropped {display.drops.total} malformed message(s): {dict(display.drops.counts)}")
     finally:
