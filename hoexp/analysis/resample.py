@@ -10,7 +10,7 @@ Two methods, chosen by the ratio of the rates (``method="auto"``):
   :func:`scipy.signal.resample_poly` and a designed linear-phase Kaiser-window FIR
   (:func:`kaiser_lowpass`): passband to 10 Hz (0.8 x the new Nyquist), stopband from 12.5 Hz (the new
   Nyquist), 60 dB stopband attenuation (Kaiser ripple ``delta = 1e-3`` in both bands, so
-  <= 0.009 dB in the passband), -6 dB at 11.25 Hz. The filter is symmetric with an odd
+  <= 0.011 dB in the passband (0.0103-0.0105 dB measured at 60, 120 and 59.94 Hz)), -6 dB at 11.25 Hz. The filter is symmetric with an odd
   length, so ``resample_poly`` removes its delay exactly (zero phase); the signal is extended
   by odd reflection at both ends (``padtype='antireflect'``, as ``filtfilt`` does for
   ``decimate``). Output sample ``k`` lies at ``k / 25`` s from the first input sample.

@@ -2,7 +2,8 @@
 
 This is the one table that the publishers (their zenoh encodings), the lab network's access
 control (:data:`hoexp.station.lab.ROLES`) and ``docs/interfaces.md`` are made from. It imports
-neither zenoh nor the rest of hoexp. The files a lab needs to talk to a station without hoexp's
+neither zenoh nor the rest of hoexp (only its generator, ``generate.py``, reads the recording
+schema and the signal table). The files a lab needs to talk to a station without hoexp's
 code travel with the package (``importlib.resources.files("hoexp.interfaces")``):
 
 ``motion.h``

@@ -5,11 +5,9 @@
   selected model has an output response (paper Fig. 9) and the mean VAF of the selected models.
 * ``realizations.csv``: one row per realization: seed, K_n, measured F_n (per run and of the
   averaged data), critical c and the selected orders, VAF and output response at c = 1, 3, 5, 10.
-* ``recommended_c.json``: per F_n the interval of c the study recommends
-  (:func:`hoexp.montecarlo.recommend.recommended_c`):
-  from the c where the conditions without an output response stop showing false positives
-  (fraction <= 5 %) to the c up to which the conditions with one still find it (>= 95 %), with
-  the Clopper-Pearson ranges of both bounds.
+
+The thresholds used for ``recommended_c.json`` (:data:`FALSE_POSITIVE_MAX`, :data:`TRUE_POSITIVE_MIN`)
+live here; :mod:`hoexp.montecarlo.recommend` computes and writes that file.
 
 Every curve carries its binomial 95 % confidence band (:func:`clopper_pearson`). Computation
 only: :mod:`hoexp.montecarlo.figures` draws.
@@ -223,6 +221,3 @@ def mean_f_avg(results: list[dict]) -> dict[tuple[str, float], float]:
     for r in results:
         groups[(r["condition"], float(r["f_n"]))].append(float(r.get("f_avg_measured", r["f_n_measured"])))
     return {k: float(np.mean(v)) for k, v in groups.items()}
-
-
-# --- the recommended interval of c -------------------------------------------------------------

@@ -82,7 +82,7 @@ class ScanLimits:
     """What reading one file may cost, whatever its records claim.
 
     A chunk declares its uncompressed size, and compressed data can inflate 30,000-fold (a 35 kB
-    file can hold a 1 GiB chunk). A hoexp writer's chunks hold about 1 MiB (a second of ticks),
+    file can hold a 1 GiB chunk). A hoexp writer's chunks hold about 20 kB (a second of ticks),
     and its files compress 3-6 fold; the defaults leave room for files written by other tools.
 
     Attributes
