@@ -4,7 +4,7 @@ A *foreign run* is one file with the operator's control output u, the tracking e
 (optionally) the controlled-element output x as columns, sampled at a constant rate given by
 ``fs_hz`` or by a time column. :func:`load_run` reads and validates one file into a
 :class:`ForeignRun` -- the measurement window the report code identifies like a recording's
-(:func:`hoexp.reports.report.analyze_foreign`). Every problem is a :class:`ForeignDataError`
+(:func:`hoexp.reports.foreign.analyze_foreign`). Every problem is a :class:`ForeignDataError`
 that names the file and, for a missing column, the columns the file has.
 
 This module holds the entry points (:class:`TableSpec`, :class:`ForeignRun`, :func:`load_run`,

@@ -20,10 +20,9 @@ from hoexp.exchange.recognise import export_source
 from hoexp.exchange.tables import TABLE_SUFFIXES, detect_format
 from hoexp.parallel import as_completed, close_client, open_client
 from hoexp.reports import figures
+from hoexp.reports.foreign import analyze_foreign, analyze_foreign_average
 from hoexp.reports.report import (
     analyze_average,
-    analyze_foreign,
-    analyze_foreign_average,
     analyze_recording,
     group_by_subject_condition,
     measurement_runs,

@@ -440,3 +440,18 @@ def test_a_table_larger_than_the_limit_is_refused_before_reading(tmp_path):
         fh.truncate(MAX_TABLE_BYTES + 1)
     with pytest.raises(ForeignDataError, match=r"run.csv: 512 MiB, more than the 512 MiB a table may have"):
         read_columns(big, ["u", "e"])
+
+
+def test_runs_out_of_phase_with_the_forcing_are_not_averaged(tmp_path, loop):
+    """Two files whose windows (at the end of the data) start at different points of the forcing:
+    averaging them sample by sample would cancel part of the forcing response (review of issue 13)."""
+    t, u, e, x = at(loop, 60.0)
+    keep = len(t) - 120  # the second file ends 2 s earlier, so its window starts 2 s earlier
+    write_csv(tmp_path / "data" / "S1" / "C3" / "a.csv", t, u, e, x)
+    write_csv(tmp_path / "data" / "S1" / "C3" / "b.csv", t[:keep], u[:keep], e[:keep], x[:keep])
+    args = ["analyze", "data", "--u", "stick", "--e", "error", "--x", "yaw", "--time", "time", "--window-s", "60"]
+    res = hoexp_cli(*args, "--out", tmp_path / "report", "--no-progress", cwd=tmp_path)
+    text = res.stdout + res.stderr
+    assert res.returncode != 0 and "Traceback" not in text, text
+    assert "cannot be averaged sample by sample: their targets e + x differ by" in text, text
+    assert "a.csv" in text and "b.csv" in text and "--start-s" in text
