@@ -99,7 +99,8 @@ def scan_condition(folder: Path, log=None, recover_killed: bool = False) -> dict
     """Existing runs in a condition folder, by slot.
 
     With `recover_killed` (only under the subject's :class:`~hoexp.recording.lock.SessionLock`)
-    the file of a killed run is recovered into ``<run-id>.recovered.mcap`` on the way.
+    the file of a killed run is recovered into ``<run-id>.recovered.mcap`` on the way, and the
+    disk-full reserve files (``.<run-id>.mcap.reserve``, 256 KiB) that killed runs leave are removed.
     """
     slots: dict[tuple[str, int], SlotState] = {}
     if not folder.is_dir():
@@ -109,6 +110,9 @@ def scan_condition(folder: Path, log=None, recover_killed: bool = False) -> dict
         parsed = parse_run_id(path.name[:-5]) if path.name.endswith(".mcap") else None
         if parsed:
             attempts.append((*parsed, path))
+    if recover_killed:  # under the lock no run of this subject is open: a reserve left by a killed one is stale
+        for stale in folder.glob(".*.mcap.reserve"):
+            stale.unlink(missing_ok=True)
     for kind, index, _attempt, path in sorted(attempts):
         slot = slots.setdefault((kind, index), SlotState(kind, index))
         slot.attempts.append(path)

@@ -77,3 +77,18 @@ def test_a_forged_fd_number_is_not_taken_as_the_lock(tmp_path, monkeypatch):
             proc.wait()
     finally:
         os.close(fd)
+
+
+def test_reserve_files_of_killed_runs_are_removed_only_under_the_lock(tmp_path):
+    """A run killed with SIGKILL leaves its 256 KiB disk-full reserve; the session scan that may
+    recover (only under the subject's lock, when no run of the subject is open) removes it."""
+    from hoexp.experiment.session import scan_condition
+
+    folder = tmp_path / "C1"
+    folder.mkdir()
+    stale = folder / ".measurement-01.mcap.reserve"
+    stale.write_bytes(bytes(1024))
+    scan_condition(folder)
+    assert stale.exists()  # a reader without the lock leaves it: the run may still be recording
+    scan_condition(folder, recover_killed=True)
+    assert not stale.exists()
