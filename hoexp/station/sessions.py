@@ -95,6 +95,9 @@ def announcer(station: str, endpoint: str | None = None, config_file: str | None
                 run_id=spec.run_id,
                 run_kind=spec.kind,
                 status=result.status,
+                reason=result.reason,
+                rms_e_deg=result.rms_e_deg,
+                **({"recording_error": result.recording_error} if result.recording_error else {}),
             ),
         )
 
