@@ -17,12 +17,17 @@ import time
 import zenoh
 
 MOTION = struct.Struct("<16sq4d")  # token, tick k, t s, yaw deg, rate deg/s, acc deg/s^2: 56 bytes
-DELAY_S, PERIOD_S, RELEASE_S, RAMP_S = 0.030, 0.010, 0.5, 1.0
-YAW_LIMIT, RATE_LIMIT = 30.0, 60.0  # deg, deg/s: the plan's platform limits (hoexp's defaults)
+ENCODING = "application/octet-stream;hoexp.Motion/1"
+ACCEPTED = {ENCODING, "application/octet-stream", "zenoh/bytes"}  # docs/interfaces.md "Encodings on receipt"
+PERIOD_S, RELEASE_S, RAMP_S = 0.010, 0.5, 1.0
+YAW_LIMIT, RATE_LIMIT, ACC_LIMIT = 30.0, 60.0, 500.0  # deg, deg/s, deg/s^2: the plan's limits (hoexp's defaults)
 
 
 def move(yaw, rate, acc):
-    """Command the motion base; return the state it reports (here: exactly the setpoint)."""
+    """Command the motion base; return the state it reports (here: exactly the setpoint).
+
+    A real base's controller must move no faster than its rate and acceleration limits allow; if it
+    reports measured positions, set the plan's ``platform.actuator`` (docs/interfaces.md, item 6)."""
     return yaw, rate, acc
 
 
@@ -33,6 +38,14 @@ def main():
     ap.add_argument("--station", default="lab")
     ap.add_argument("--yaw-limit", type=float, default=YAW_LIMIT)
     ap.add_argument("--rate-limit", type=float, default=RATE_LIMIT)
+    ap.add_argument("--acc-limit", type=float, default=ACC_LIMIT)
+    ap.add_argument(
+        "--delay-ms",
+        type=float,
+        default=30.0,
+        help="delay added before applying a setpoint: 30 for this desktop stand-in (SIMONA's motion path); "
+        "0 for real hardware, whose own latency is the delay (measure it, put it in platform.delay_s)",
+    )
     args = ap.parse_args()
     if args.zenoh_config:
         conf = zenoh.Config.from_file(args.zenoh_config)
@@ -47,7 +60,8 @@ def main():
             conf.insert_json5(path, json.dumps(value))
     z = zenoh.open(conf)
     base = f"hoexp/{args.station}"
-    pub = z.declare_publisher(f"{base}/platform/state", encoding="application/octet-stream;hoexp.Motion/1")
+    pub = z.declare_publisher(f"{base}/platform/state", encoding=ENCODING)
+    delay_s = args.delay_ms / 1e3
     lock, pending, owner, rejected = threading.Lock(), [], {"token": None, "k": -1, "seen": -1e9}, {}
 
     def reject(reason, k):
@@ -61,6 +75,8 @@ def main():
 
     def on_setpoint(sample):
         now, raw = time.monotonic(), sample.payload.to_bytes()
+        if str(sample.encoding) not in ACCEPTED:
+            return reject(f"setpoint with encoding {sample.encoding} (expected {ENCODING})", None)
         if len(raw) != MOTION.size:
             return reject(f"setpoint of {len(raw)} bytes (expected {MOTION.size})", None)
         token, k, t, yaw, rate, acc = MOTION.unpack(raw)
@@ -76,12 +92,13 @@ def main():
                 not all(map(math.isfinite, (yaw, rate, acc)))
                 or abs(yaw) > args.yaw_limit
                 or abs(rate) > args.rate_limit
+                or abs(acc) > args.acc_limit
             ):
                 return reject("setpoint not finite or outside the platform's travel", k)
             if owned and k <= owner["k"]:
                 return reject("setpoint out of sequence (repeated or older tick)", k)
             owner.update(token=token, k=k, seen=now)
-            pending.append((now + DELAY_S, token, k, t, yaw, rate, acc))
+            pending.append((now + delay_s, token, k, t, yaw, rate, acc))
         return None
 
     sub = z.declare_subscriber(f"{base}/motion/setpoint", on_setpoint)
