@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from hoexp.cli.common import parse_c_values, parse_grid, serve, zenoh_args
-from hoexp.errors import HoexpError
+from hoexp.errors import ExitStatus, HoexpError, UsageError
 
 GRID_HELP = (
     "ARX order grid, e.g. 'n_a=1-7,n_be=1-8,n_ke=0-12,n_bx=0-5,n_kx=0-9' "
@@ -24,18 +24,25 @@ def add_parsers(sub) -> None:
     p.add_argument(
         "paths",
         nargs="+",
+        metavar="PATH",
         help="recordings (MCAP files or folders, e.g. a whole session) and/or tables (.csv, .tsv, .mat, .parquet "
         "files or folders of them: <subject>/<condition>/<run>.csv)",
     )
-    p.add_argument("--out", default="reports/analysis", help="report folder (default: reports/analysis)")
+    p.add_argument("--out", default="reports/analysis", metavar="DIR", help="report folder (default: %(default)s)")
     p.add_argument(
         "--scheduler",
         default=None,
+        metavar="ADDRESS",
         help="address of an existing Dask scheduler (extra 'cluster'; default: a local Dask cluster "
         "if Dask is installed, else a local process pool)",
     )
-    p.add_argument("--grid", default=None, help=GRID_HELP)
-    p.add_argument("--c", default=None, help="c values for the tables, e.g. 1,3,5,10 (default: the plan's)")
+    p.add_argument("--grid", default=None, metavar="SPEC", help=GRID_HELP)
+    p.add_argument(
+        "--c",
+        default=None,
+        metavar="LIST",
+        help="mBIC penalty values c for the tables, comma-separated, each > 0, e.g. 1,3,5,10 (default: the plan's)",
+    )
     p.add_argument(
         "--c-from",
         default=None,
@@ -44,8 +51,10 @@ def add_parsers(sub) -> None:
         "interval at --fn, else at the F_n that fitted the experiment best); the recordings must match its Kc "
         "and plan",
     )
-    p.add_argument("--fn", type=float, default=None, help="with --c-from: the study's noise level F_n to use")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--fn", type=float, default=None, metavar="F_N", help="with --c-from: the study's noise level F_n to use"
+    )
+    p.add_argument("--no-progress", action="store_true", help="do not show a progress bar")
     t = p.add_argument_group(
         "tables of other setups",
         "how CSV/MAT/Parquet files are read (ignored for MCAP recordings); giving any of --u, --e, --x, --time, "
@@ -85,15 +94,22 @@ def add_parsers(sub) -> None:
         "else the whole file), taken at the end of the data unless --start-s",
     )
     t.add_argument("--start-s", metavar="S", type=float, default=None, help="window start in the file's time, s")
-    t.add_argument("--subject", default=None, help="subject of every table (default: from the folders)")
-    t.add_argument("--condition", default=None, help="condition of every table (default: from the folders)")
+    t.add_argument("--subject", default=None, metavar="ID", help="subject of every table (default: from the folders)")
+    t.add_argument(
+        "--condition", default=None, metavar="NAME", help="condition of every table (default: from the folders)"
+    )
     p.set_defaults(func=cmd_analyze)
 
     p = sub.add_parser("analysis-service", help="analyse every recording announced on zenoh as it closes")
-    p.add_argument("--out", default="reports/live", help="report folder (default: reports/live)")
+    p.add_argument("--out", default="reports/live", metavar="DIR", help="report folder (default: %(default)s)")
     zenoh_args(p)
-    p.add_argument("--grid", default=None, help=GRID_HELP)
-    p.add_argument("--c", default=None, help="c values of the summary, e.g. 1,3,5,10 (default: the plan's)")
+    p.add_argument("--grid", default=None, metavar="SPEC", help=GRID_HELP)
+    p.add_argument(
+        "--c",
+        default=None,
+        metavar="LIST",
+        help="mBIC penalty values c of the summary, comma-separated, e.g. 1,3,5,10 (default: the plan's)",
+    )
     p.add_argument(
         "--recordings",
         required=True,
@@ -110,7 +126,7 @@ def c_from(args, grid, c_values):
     description (None without --c-from). See :mod:`hoexp.montecarlo.cfrom`."""
     if args.c_from is None:
         if args.fn is not None:
-            raise HoexpError("--fn chooses the noise level of a Monte Carlo study: give --c-from STUDY_DIR too")
+            raise UsageError("--fn chooses the noise level of a Monte Carlo study: give --c-from STUDY_DIR too")
         return c_values, None
     from hoexp.montecarlo.cfrom import c_from_study, describe
 
@@ -145,7 +161,7 @@ def cmd_analyze(args) -> int:
         print("\n".join(selection_lines(result["groups"], c_info["c"])))
         print(f"c and its source: {write_c_from(Path(args.out), c_info).resolve()}")
     print(f"report: {Path(args.out).resolve()}")
-    return 1 if result["errors"] else 0
+    return ExitStatus.PARTIAL if result["errors"] else ExitStatus.OK
 
 
 def table_spec(args):

@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Protocol
 
-from hoexp.errors import HoexpError
+from hoexp.errors import ExitStatus, UsageError
 
 __all__ = ["run_options", "zenoh_args", "parse_grid", "parse_c_values", "serve", "plan_arg", "live_view"]
 
@@ -21,7 +21,7 @@ def live_view(target: str | None):
 
 def plan_arg(p, help_text: str = "plan file (YAML) or the name of a shipped plan, e.g. smoke") -> None:
     """The positional PLAN argument."""
-    p.add_argument("plan", help=help_text)
+    p.add_argument("plan", metavar="PLAN", help=help_text)
 
 
 def run_options(p, *, clock: str, platform: str) -> None:
@@ -31,13 +31,16 @@ def run_options(p, *, clock: str, platform: str) -> None:
         "--clock",
         choices=[clock, other],
         default=clock,
-        help=f"realtime: 100 Hz wall clock; fast: as fast as possible (default: {clock})",
+        help=f"realtime: ticks at the plan's rate (100 Hz) on the wall clock; fast: as fast as possible, no "
+        f"waiting (default: {clock})",
     )
     p.add_argument(
         "--speed",
         type=float,
         default=1.0,
-        help="with --clock realtime: run the wall-clock schedule this many times faster (demos, tests)",
+        metavar="FACTOR",
+        help="with --clock realtime: run the wall-clock schedule this many times faster, > 0 (demos, tests; "
+        "default: %(default)s)",
     )
     p.add_argument(
         "--platform",
@@ -49,7 +52,9 @@ def run_options(p, *, clock: str, platform: str) -> None:
         "--f-n",
         type=float,
         default=None,
-        help="simulated pilot's remnant intensity F_n in [0, 1) (default: the plan's)",
+        metavar="F_N",
+        help="with --pilot model: the simulated pilot's remnant intensity F_n = var(n)/var(u) in [0, 1) "
+        "(default: the plan's)",
     )
     p.add_argument(
         "--rerun",
@@ -64,13 +69,22 @@ def run_options(p, *, clock: str, platform: str) -> None:
 
 def zenoh_args(p) -> None:
     """The options every zenoh-connected command shares."""
-    p.add_argument("--station", default="lab", help="station name in the zenoh keys (default: lab)")
+    p.add_argument(
+        "--station", default="lab", metavar="NAME", help="station name in the zenoh keys (default: %(default)s)"
+    )
     p.add_argument(
         "--endpoint",
         default=None,
-        help="loopback zenoh endpoint (default: tcp/127.0.0.1:7447 or $HOEXP_ZENOH_ENDPOINT)",
+        metavar="ENDPOINT",
+        help="loopback zenoh endpoint, e.g. tcp/127.0.0.1:7447 (default: $HOEXP_ZENOH_ENDPOINT, else "
+        "tcp/127.0.0.1:7447)",
     )
-    p.add_argument("--zenoh-config", default=None, help="zenoh config file (replaces the loopback defaults)")
+    p.add_argument(
+        "--zenoh-config",
+        default=None,
+        metavar="FILE",
+        help="zenoh config file (JSON5) for a lab network; replaces the loopback defaults and --endpoint",
+    )
 
 
 def parse_grid(text: str | None):
@@ -88,18 +102,18 @@ def parse_grid(text: str | None):
             or not lo.strip().isdigit()
             or (hi and not hi.strip().isdigit())
         ):
-            raise HoexpError(
+            raise UsageError(
                 f"--grid: {part.strip()!r} is not ORDER=LOW-HIGH with ORDER one of n_a, n_be, "
                 "n_ke, n_bx, n_kx and whole numbers"
             )
         lo_i, hi_i = int(lo), int(hi or lo)
         if hi_i < lo_i:
-            raise HoexpError(f"--grid: {part.strip()!r}: HIGH must be >= LOW")
+            raise UsageError(f"--grid: {part.strip()!r}: HIGH must be >= LOW")
         ranges[name] = range(lo_i, hi_i + 1)
     try:
         return ArxGrid(**ranges)
     except ValueError as exc:
-        raise HoexpError(f"--grid {text!r}: {exc}") from None
+        raise UsageError(f"--grid {text!r}: {exc}") from None
 
 
 def parse_c_values(text: str | None):
@@ -108,9 +122,9 @@ def parse_c_values(text: str | None):
     try:
         values = [float(v) for v in text.split(",")]
     except ValueError:
-        raise HoexpError(f"--c {text!r}: give comma-separated numbers, e.g. 1,3,5,10") from None
+        raise UsageError(f"--c {text!r}: give comma-separated numbers, e.g. 1,3,5,10") from None
     if any(not v > 0 for v in values):
-        raise HoexpError(f"--c {text!r}: every c must be > 0")
+        raise UsageError(f"--c {text!r}: every c must be > 0")
     return values
 
 
@@ -127,7 +141,8 @@ class Service(Protocol):
 def serve(args, start: Callable[[object], Service], ready: str) -> int:
     """Open zenoh, start a service, print `ready`, run until SIGTERM or Ctrl-C, close cleanly.
 
-    Exits with status 1 if the service's worker dies, so that a supervisor restarts it."""
+    Exits with :attr:`~hoexp.errors.ExitStatus.FAULT` if the service's worker dies, so that a supervisor
+    restarts it."""
     import signal
     import threading
 
@@ -138,15 +153,15 @@ def serve(args, start: Callable[[object], Service], ready: str) -> int:
     session = open_session(args.endpoint, args.zenoh_config)
     service = start(session)
     print(ready, flush=True)
-    status = 0
+    status = ExitStatus.OK
     try:
         while not stop.wait(0.5):
             if not service.healthy():  # a dead worker: exit non-zero so a supervisor restarts us
                 print("hoexp: error: the service's worker stopped; exiting so that it can be restarted", flush=True)
-                status = 1
+                status = ExitStatus.FAULT
                 break
     except KeyboardInterrupt:
         pass
     service.close()
     session.close()
-    return status
+    return int(status)

@@ -40,6 +40,7 @@ def add_parsers(sub) -> None:
 
 def cmd_export(args) -> int:
     from hoexp.cli import check_extra
+    from hoexp.errors import ExitStatus
 
     if args.format == "parquet":
         check_extra("export --format parquet", "data")
@@ -60,5 +61,5 @@ def cmd_export(args) -> int:
             "not be read (named above); the others were exported",
             file=sys.stderr,
         )
-        return 1
-    return 0
+        return ExitStatus.PARTIAL
+    return ExitStatus.OK

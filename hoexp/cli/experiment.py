@@ -12,14 +12,16 @@ from hoexp.cli.common import live_view, plan_arg, run_options, zenoh_args
 def add_parsers(sub) -> None:
     p = sub.add_parser("session", help="run (or resume) a subject's whole session of a plan")
     plan_arg(p)
-    p.add_argument("--subject", required=True, help="subject id from the plan's design.subjects")
+    p.add_argument("--subject", required=True, metavar="ID", help="subject id, one of the plan's design.subjects")
     p.add_argument(
         "--pilot",
         choices=["model"],
         default="model",
         help="who flies: the simulated pilot ('model'); `hoexp console` adds joystick, keyboard, mouse",
     )
-    p.add_argument("--recordings", default="recordings", help="recordings root folder (default: recordings)")
+    p.add_argument(
+        "--recordings", default="recordings", metavar="DIR", help="recordings root folder (default: %(default)s)"
+    )
     run_options(p, clock="fast", platform="model")
     p.add_argument(
         "--no-announce",
@@ -31,11 +33,18 @@ def add_parsers(sub) -> None:
     p.set_defaults(func=cmd_session)
 
     p = sub.add_parser("demo", help="the smoke plan headless with the simulated pilot, then its analysis")
-    p.add_argument("--plan", default="smoke", help="plan (default: the shipped smoke plan)")
-    p.add_argument("--subject", default=None, help="subject (default: the plan's first)")
-    p.add_argument("--recordings", default="recordings", help="recordings root folder (default: recordings)")
-    p.add_argument("--report", default=None, help="analysis report folder (default: reports/<plan>)")
-    p.add_argument("--no-analysis", action="store_true", help="record only")
+    p.add_argument(
+        "--plan",
+        default="smoke",
+        metavar="PLAN",
+        help="plan file (YAML) or the name of a shipped plan (default: %(default)s)",
+    )
+    p.add_argument("--subject", default=None, metavar="ID", help="subject id (default: the plan's first)")
+    p.add_argument(
+        "--recordings", default="recordings", metavar="DIR", help="recordings root folder (default: %(default)s)"
+    )
+    p.add_argument("--report", default=None, metavar="DIR", help="analysis report folder (default: reports/<plan>)")
+    p.add_argument("--no-analysis", action="store_true", help="record only; skip the identification")
     p.set_defaults(func=cmd_demo)
 
     p = sub.add_parser(
@@ -45,13 +54,14 @@ def add_parsers(sub) -> None:
         "plan",
         nargs="?",
         default=None,
+        metavar="PLAN",
         help="plan file (YAML) or the name of a shipped plan; without it, list the shipped plans",
     )
     p.set_defaults(func=cmd_plan)
 
     p = sub.add_parser("recover", help="rebuild a readable, indexed MCAP file from one left by a killed process")
-    p.add_argument("file", help="the damaged .mcap file")
-    p.add_argument("-o", "--output", default=None, help="output file (default: <file>.recovered.mcap)")
+    p.add_argument("file", metavar="FILE", help="the damaged .mcap file")
+    p.add_argument("-o", "--output", default=None, metavar="FILE", help="output file (default: <FILE>.recovered.mcap)")
     p.set_defaults(func=cmd_recover)
 
     p = sub.add_parser(
@@ -61,8 +71,8 @@ def add_parsers(sub) -> None:
         "of the original plus /signals/<name> channels (ROS 2 std_msgs/msg/Float64MultiArray), which rerun's MCAP "
         "loader turns into plottable scalars. About 4x the file size; see docs/recording.md.",
     )
-    p.add_argument("paths", nargs="+", help="recordings (.mcap files or folders)")
-    p.add_argument("-o", "--out", required=True, help="folder for the copies (never overwritten)")
+    p.add_argument("paths", nargs="+", metavar="PATH", help="recordings (.mcap files or folders)")
+    p.add_argument("-o", "--out", required=True, metavar="DIR", help="folder for the copies (never overwritten)")
     p.set_defaults(func=cmd_plot_mcap)
 
 

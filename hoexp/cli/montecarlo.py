@@ -12,7 +12,7 @@ import time
 from pathlib import Path
 
 from hoexp.cli.common import parse_grid
-from hoexp.errors import HoexpError
+from hoexp.errors import ExitStatus, UsageError
 
 __all__ = ["add_parsers", "add_montecarlo_command", "cmd_montecarlo", "default_out"]
 
@@ -27,17 +27,32 @@ def add_montecarlo_command(subparsers) -> None:
         "Results are stored per realization: an interrupted study resumes, a finished one is not "
         "recomputed.",
     )
-    p.add_argument("plan", help="plan file (YAML) or the name of a shipped plan")
-    p.add_argument("--conditions", default=None, help="comma-separated conditions (default: all of the plan)")
+    p.add_argument("plan", metavar="PLAN", help="plan file (YAML) or the name of a shipped plan, e.g. roggenkamper2016_yaw")
     p.add_argument(
-        "--fn", default=None, help="comma-separated noise intensities F_n (default: 0.05,0.1,0.15,0.2,0.25,0.3)"
+        "--conditions",
+        default=None,
+        metavar="C1,C2,...",
+        help="comma-separated conditions (default: all of the plan's)",
     )
-    p.add_argument("--realizations", type=int, default=100, help="realizations per condition and F_n (default 100)")
-    p.add_argument("--seed", type=int, default=None, help="study seed (default: the plan's seed)")
+    p.add_argument(
+        "--fn",
+        default=None,
+        metavar="LIST",
+        help="comma-separated remnant intensities F_n, each in [0, 1) (default: 0.05,0.1,0.15,0.2,0.25,0.3)",
+    )
+    p.add_argument(
+        "--realizations",
+        type=int,
+        default=100,
+        metavar="N",
+        help="realizations per condition and F_n, >= 1 (default: %(default)s)",
+    )
+    p.add_argument("--seed", type=int, default=None, metavar="N", help="study seed, >= 0 (default: the plan's seed)")
     p.add_argument(
         "--kc",
         type=float,
         default=None,
+        metavar="KC",
         help="controlled-element gain Kc (default: the plan's controlled_element.gain_kc)",
     )
     p.add_argument(
@@ -58,17 +73,33 @@ def add_montecarlo_command(subparsers) -> None:
     p.add_argument(
         "--grid",
         default=None,
+        metavar="SPEC",
         help="ARX order grid, e.g. 'n_a=1-7,n_be=1-8,n_ke=0-12,n_bx=0-5,n_kx=0-9' "
         "(default: the plan's, 43,680 models for the paper plan)",
     )
     p.add_argument(
-        "--block-size", type=int, default=20, help="realizations simulated as one batch per task (default 20)"
+        "--block-size",
+        type=int,
+        default=20,
+        metavar="N",
+        help="realizations simulated as one batch per task, >= 1 (default: %(default)s)",
     )
     p.add_argument(
-        "--workers", type=int, default=None, help="local workers (default: all cores; 0: run in this process)"
+        "--workers",
+        type=int,
+        default=None,
+        metavar="N",
+        help="local worker processes (default: all cores; 0: run in this process); not with --scheduler",
     )
-    p.add_argument("--scheduler", default=None, help="address of an existing Dask scheduler (default: a local cluster)")
-    p.add_argument("--out", default=None, help="study folder (default: reports/montecarlo/<plan>-kc<Kc>[-avg<N>])")
+    p.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDRESS",
+        help="address of an existing Dask scheduler, e.g. tcp://host:8786 (default: a local cluster)",
+    )
+    p.add_argument(
+        "--out", default=None, metavar="DIR", help="study folder (default: reports/montecarlo/<plan>-kc<Kc>[-avg<N>])"
+    )
     p.add_argument(
         "--experiment",
         nargs="+",
@@ -76,7 +107,7 @@ def add_montecarlo_command(subparsers) -> None:
         metavar="PATH",
         help="recorded sessions (files or folders) to compare with: r^2 per condition and F_n",
     )
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--no-progress", action="store_true", help="do not show a progress bar")
     p.set_defaults(func=cmd_montecarlo)
 
 
@@ -97,7 +128,7 @@ def _f_ns(text: str | None):
     try:
         return [float(v) for v in items]
     except ValueError:
-        raise HoexpError(f"--fn {text!r}: give comma-separated numbers in [0, 1), e.g. 0.05,0.1,0.15") from None
+        raise UsageError(f"--fn {text!r}: give comma-separated numbers in [0, 1), e.g. 0.05,0.1,0.15") from None
 
 
 def default_out(plan_name: str, kc: float, average_runs: int = 1) -> Path:
@@ -107,7 +138,7 @@ def default_out(plan_name: str, kc: float, average_runs: int = 1) -> Path:
 
 
 def cmd_montecarlo(args) -> int:
-    """Run the command; returns the exit status (1 if some identifications failed)."""
+    """Run the command; returns the exit status (:attr:`~hoexp.errors.ExitStatus.PARTIAL` if some identifications failed)."""
     from hoexp.montecarlo.recommend import condition_roles
     from hoexp.montecarlo.report import montecarlo
     from hoexp.montecarlo.simulate import with_kc
@@ -116,9 +147,9 @@ def cmd_montecarlo(args) -> int:
     from hoexp.reports.report import grid_from_plan
 
     if args.workers is not None and args.workers < 0:
-        raise HoexpError(f"--workers {args.workers}: give 0 (in this process) or a positive number")
+        raise UsageError(f"--workers {args.workers}: give 0 (in this process) or a positive number")
     if args.workers is not None and args.scheduler:
-        raise HoexpError("--workers and --scheduler exclude each other (the scheduler has its own workers)")
+        raise UsageError("--workers and --scheduler exclude each other (the scheduler has its own workers)")
     plan = with_kc(load_plan(resolve_plan_path(args.plan)), args.kc)
     grid = parse_grid(args.grid) or grid_from_plan(plan)
     spec = make_spec(
@@ -137,7 +168,7 @@ def cmd_montecarlo(args) -> int:
     if args.experiment:
         missing = [p for p in args.experiment if not Path(p).exists()]
         if missing:
-            raise HoexpError(f"--experiment: no such file or folder: {', '.join(missing)}")
+            raise UsageError(f"--experiment: no such file or folder: {', '.join(missing)}")
     print(
         f"Monte Carlo study of {plan.name}: Kc = {spec.kc:g}, conditions {', '.join(spec.conditions)}, "
         f"F_n {', '.join(f'{f:g}' for f in spec.f_ns)}, {spec.realizations} realizations each"
@@ -178,4 +209,4 @@ def cmd_montecarlo(args) -> int:
     for msg in errors:
         print(f"  error: {msg}")
     print(f"\nreport: {out.resolve()}")
-    return 1 if errors else 0
+    return ExitStatus.PARTIAL if errors else ExitStatus.OK

@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 import time
 
-from hoexp.errors import HoexpError
+from hoexp.errors import UsageError
 from hoexp.replay.viewer import DEFAULT_CONNECT, DEFAULT_PORT  # standard library only at import
 
 
@@ -18,7 +18,7 @@ def add_parsers(subparsers) -> argparse.ArgumentParser:
         description="Replay run recordings in the Rerun viewer: signals, the display as the "
         "participant saw it, metadata and events; one rerun recording per run.",
     )
-    p.add_argument("paths", nargs="*", help="recordings: MCAP files or folders (e.g. a whole session)")
+    p.add_argument("paths", nargs="*", metavar="PATH", help="recordings: MCAP files or folders (e.g. a whole session)")
     p.add_argument(
         "--save",
         metavar="OUT",
@@ -38,6 +38,7 @@ def add_parsers(subparsers) -> argparse.ArgumentParser:
         "--port",
         type=int,
         default=DEFAULT_PORT,
+        metavar="PORT",
         help=f"port of the viewer to spawn on 127.0.0.1 (default {DEFAULT_PORT})",
     )
     p.add_argument(
@@ -71,9 +72,9 @@ def cmd_replay(args) -> int:
         if not args.paths:
             return 0
     if not args.paths:
-        raise HoexpError("hoexp replay needs at least one recording (MCAP file or folder)")
+        raise UsageError("hoexp replay needs at least one recording (MCAP file or folder)")
     if args.save and args.connect:
-        raise HoexpError("use either --save or --connect, not both")
+        raise UsageError("use either --save or --connect, not both")
     results = None
     if args.analysis:
         from hoexp.replay.analysis import load_results

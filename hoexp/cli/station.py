@@ -8,27 +8,52 @@ import math
 from pathlib import Path
 
 from hoexp.cli.common import live_view, plan_arg, run_options, serve, zenoh_args
-from hoexp.errors import HoexpError
+from hoexp.errors import ExitStatus, HoexpError, UsageError
 
 
 def add_parsers(sub) -> None:
     p = sub.add_parser("run", help="the loop process: record one run of a session in real time")
     plan_arg(p)
-    p.add_argument("--subject", required=True, help="subject id from the plan's design.subjects")
-    p.add_argument("--condition", required=True, help="condition of the run, e.g. C3")
-    p.add_argument("--kind", choices=["training", "measurement"], required=True, help="kind of run")
-    p.add_argument("--index", type=int, required=True, help="run number within the condition and kind, from 1")
-    p.add_argument("--attempt", type=int, default=1, help="attempt of that slot, from 1 (a repeat is 2, 3, ...)")
-    p.add_argument("--recordings", default="recordings", help="recordings root folder (default: recordings)")
+    p.add_argument("--subject", required=True, metavar="ID", help="subject id, one of the plan's design.subjects")
+    p.add_argument(
+        "--condition", required=True, metavar="NAME", help="condition of the run, one of the plan's, e.g. C3"
+    )
+    p.add_argument(
+        "--kind",
+        choices=["training", "measurement"],
+        required=True,
+        help="kind of run: training (for the consistency check) or measurement (analysed)",
+    )
+    p.add_argument(
+        "--index", type=int, required=True, metavar="N", help="run number within the condition and kind, from 1"
+    )
+    p.add_argument(
+        "--attempt",
+        type=int,
+        default=1,
+        metavar="N",
+        help="attempt of that slot, from 1 (a repeat is 2, 3, ...; default: %(default)s)",
+    )
+    p.add_argument(
+        "--recordings", default="recordings", metavar="DIR", help="recordings root folder (default: %(default)s)"
+    )
     _loop_options(p)
     zenoh_args(p)
     p.set_defaults(func=cmd_run, extra="station")
 
     p = sub.add_parser("console", help="the operator console (Textual UI; --auto: the whole session unattended)")
     plan_arg(p)
-    p.add_argument("--subject", default=None, help="subject id (the UI asks if omitted; --auto: the plan's first)")
-    p.add_argument("--recordings", default="recordings", help="recordings root folder (default: recordings)")
-    p.add_argument("--auto", action="store_true", help="run the whole session with the simulated pilot, no UI")
+    p.add_argument(
+        "--subject", default=None, metavar="ID", help="subject id (the UI asks if omitted; --auto: the plan's first)"
+    )
+    p.add_argument(
+        "--recordings", default="recordings", metavar="DIR", help="recordings root folder (default: %(default)s)"
+    )
+    p.add_argument(
+        "--auto",
+        action="store_true",
+        help="run the whole session unattended, no UI (default pilot: the simulated one); prints a summary",
+    )
     _loop_options(p, pilot_default=None)
     zenoh_args(p)
     p.set_defaults(func=cmd_console, extra="station")
@@ -39,7 +64,12 @@ def add_parsers(sub) -> None:
     p.set_defaults(func=cmd_platform, extra="station")
 
     p = sub.add_parser("router", help="the station's zenoh router for a lab network (TLS, access control by role)")
-    p.add_argument("--zenoh-config", required=True, help="the router's config, e.g. router.json5 of `hoexp lab-config`")
+    p.add_argument(
+        "--zenoh-config",
+        required=True,
+        metavar="FILE",
+        help="the router's zenoh config (JSON5), e.g. router.json5 of `hoexp lab-config`",
+    )
     p.set_defaults(func=cmd_router, extra="station")
 
     p = sub.add_parser(
@@ -49,11 +79,23 @@ def add_parsers(sub) -> None:
         "role (loop, platform, analysis, viewer), <role>.{key,pem,json5}. Copy ca.pem and a role's three files to "
         "each machine; see docs/security.md.",
     )
-    p.add_argument("out", help="new folder for the lab's keys and configs (never overwritten)")
-    p.add_argument("--router", required=True, help="IP address or host name the machines use to reach the router")
-    p.add_argument("--port", type=int, default=7447, help="the router's TCP port (default: 7447)")
-    p.add_argument("--station", default="lab", help="station name in the zenoh keys (default: lab)")
-    p.add_argument("--days", type=int, default=825, help="validity of the role certificates, days (default: 825)")
+    p.add_argument("out", metavar="OUT", help="new folder for the lab's keys and configs (never overwritten)")
+    p.add_argument(
+        "--router", required=True, metavar="HOST", help="IP address or host name the machines use to reach the router"
+    )
+    p.add_argument(
+        "--port", type=int, default=7447, metavar="PORT", help="the router's TCP port, 1-65535 (default: %(default)s)"
+    )
+    p.add_argument(
+        "--station", default="lab", metavar="NAME", help="station name in the zenoh keys (default: %(default)s)"
+    )
+    p.add_argument(
+        "--days",
+        type=int,
+        default=825,
+        metavar="DAYS",
+        help="validity of the role certificates, days (default: %(default)s)",
+    )
     p.set_defaults(func=cmd_lab_config)
 
 
@@ -62,13 +104,26 @@ def _loop_options(p, pilot_default="model") -> None:
         "--pilot",
         choices=["model", "joystick", "keyboard", "mouse"],
         default=pilot_default,
-        help="who flies (default: model; the console without --auto defaults to joystick)",
+        help="who flies: the simulated pilot (model), a joystick, the keyboard's arrow keys or the mouse (default: "
+        "model; the console without --auto: joystick)",
     )
     run_options(p, clock="realtime", platform="zenoh")
     p.add_argument("--display", action="store_true", help="show the PFD in a window")
-    p.add_argument("--joystick", type=int, default=0, help="joystick device index")
-    p.add_argument("--axis", type=int, default=0, help="joystick axis (the roll axis of the sidestick)")
-    p.add_argument("--invert", action="store_true", help="invert the stick axis")
+    p.add_argument(
+        "--joystick",
+        type=int,
+        default=0,
+        metavar="INDEX",
+        help="with --pilot joystick: the device index, from 0 (default: %(default)s)",
+    )
+    p.add_argument(
+        "--axis",
+        type=int,
+        default=0,
+        metavar="N",
+        help="with --pilot joystick: the axis to read, the sidestick's roll axis, from 0 (default: %(default)s)",
+    )
+    p.add_argument("--invert", action="store_true", help="with --pilot joystick: invert the stick axis")
 
 
 def _opts(args):
@@ -98,7 +153,7 @@ def cmd_run(args) -> int:
     if args.condition not in plan.conditions:
         raise HoexpError(f"--condition {args.condition!r} is not in the plan (allowed: {', '.join(plan.conditions)})")
     if args.index < 1 or args.attempt < 1:
-        raise HoexpError("--index and --attempt start at 1")
+        raise UsageError("--index and --attempt start at 1")
     plan.condition_order(args.subject)  # validates the subject
     zsession = open_session(args.endpoint, args.zenoh_config)
     nxt = NextRun(args.condition, args.kind, args.index, args.attempt, "started by hand or by the console")
@@ -117,7 +172,7 @@ def cmd_run(args) -> int:
     finally:
         zsession.close()
     print(json.dumps(out), flush=True)
-    return EXIT_STATUS.get(out["status"], 1)
+    return EXIT_STATUS.get(out["status"], ExitStatus.FAULT)
 
 
 def cmd_console(args) -> int:
@@ -210,7 +265,7 @@ def cmd_lab_config(args) -> int:
     from hoexp.station.lab import ROLES, make_lab
 
     if not 0 < args.port < 65536 or args.days < 1:
-        raise HoexpError("--port must be 1-65535 and --days at least 1")
+        raise UsageError("--port must be 1-65535 and --days at least 1")
     make_lab(args.out, args.router, port=args.port, station=args.station, days=args.days)
     print(f"lab configuration for station {args.station!r} in {args.out}:")
     print(

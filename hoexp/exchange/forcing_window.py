@@ -19,6 +19,7 @@ import numpy as np
 
 from hoexp.analysis.grid import ArxGrid
 from hoexp.analysis.resample import IDENTIFICATION_RATE_HZ
+from hoexp.errors import UsageError
 from hoexp.exchange.tables import ForeignDataError
 
 __all__ = ["BIN_TOLERANCE", "Forcing", "parse_forcing", "min_window_s"]
@@ -79,7 +80,7 @@ def parse_forcing(text: str) -> Forcing:
     try:
         values = [float(v) for v in text.replace(";", ",").split(",") if v.strip()]
     except ValueError:
-        raise ForeignDataError(
+        raise UsageError(
             f"--forcing-freqs {text!r}: give comma-separated frequencies in rad/s (e.g. 0.23,0.38,0.69) or a YAML file"
         ) from None
     return Forcing(frequencies=_freq_list(values, "--forcing-freqs"), source="--forcing-freqs")

@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from hoexp.errors import HoexpError
+from hoexp.errors import FaultError, HoexpError
 
 __all__ = [
     "ExportError",
@@ -42,6 +42,10 @@ MAX_EXACT_INT = 2**53
 
 class ExportError(HoexpError):
     """An export that cannot be written (target exists, folder not writable, disk full)."""
+
+
+class ExportFault(ExportError, FaultError):
+    """An export file whose writing failed (folder not creatable, disk full): a fault, not a refusal."""
 
 
 def publish(path: Path, write: Callable[[Path], None]) -> Path:
@@ -69,7 +73,7 @@ def publish(path: Path, write: Callable[[Path], None]) -> Path:
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
     except OSError as err:  # a file where a folder should be, no permission ...
-        raise ExportError(f"cannot create the folder {path.parent}: {err.strerror or err}") from None
+        raise ExportFault(f"cannot create the folder {path.parent}: {err.strerror or err}") from None
     try:
         if path.exists():
             raise FileExistsError
@@ -86,7 +90,7 @@ def publish(path: Path, write: Callable[[Path], None]) -> Path:
             f"{path} exists; an export never overwrites a file (remove it or choose another --out)"
         ) from None
     except OSError as err:
-        raise ExportError(f"cannot write {path}: {err.strerror or err}") from None
+        raise ExportFault(f"cannot write {path}: {err.strerror or err}") from None
     finally:
         tmp.unlink(missing_ok=True)
     return path

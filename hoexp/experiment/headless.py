@@ -11,7 +11,7 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-from hoexp.errors import HoexpError
+from hoexp.errors import HoexpError, UsageError
 from hoexp.plan import load_plan, plan_sha256, resolve_plan_path
 
 __all__ = ["load_plan_arg", "headless_session"]
@@ -73,7 +73,7 @@ def headless_session(
         raise HoexpError(f"{path}: the plan has no simulated_pilot section, so --pilot model cannot fly it")
     f_n = plan.simulated_pilot.remnant.f_n if f_n is None else f_n
     if not 0 <= f_n < 1:
-        raise HoexpError(f"--f-n {f_n}: F_n must lie in [0, 1)")
+        raise UsageError(f"--f-n {f_n}: F_n must lie in [0, 1)")
     try:
         k_n = {c: remnant_gain(plan, c, f_n) for c in plan.conditions}
     except ValueError as exc:  # an F_n the loop cannot reach

@@ -22,7 +22,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from hoexp.errors import HoexpError, RecordingError
+from hoexp.errors import FaultError, RecordingError, RecordingFault
 from hoexp.experiment.run import RunResult, RunSpec, execute_run, parse_run_id, run_id
 from hoexp.plan import Plan, Training
 from hoexp.plan.names import check_name
@@ -46,7 +46,7 @@ def journal(session_dir: Path, event: str, **details) -> None:
         with open(path, "a", encoding="utf-8") as fh:
             fh.write(json.dumps(entry, sort_keys=True) + "\n")
     except OSError as err:
-        raise RecordingError(f"cannot write the session journal {path}: {err.strerror or err}") from None
+        raise RecordingFault(f"cannot write the session journal {path}: {err.strerror or err}") from None
 
 
 def is_consistent(rms: list[float], rule: Training) -> bool:
@@ -316,7 +316,7 @@ class Session:
         note = "" if result.status == "completed" else f"  [{result.status}: {result.reason}]"
         self.log(f"  {nxt.condition} {spec.run_id:<16} RMS e = {result.rms_e_deg:6.3f} deg{note}")
         if result.recording_error:
-            raise RecordingError(
+            raise RecordingFault(
                 f"{nxt.condition} {spec.run_id}: {result.recording_error}. The session stops here; "
                 "free space (or fix the disk) and start it again to resume"
             )
@@ -373,7 +373,7 @@ class Session:
                     self.log(f"  {p.condition} training done after {len(p.training_rms)} run(s): {p.decision}")
             result = self.execute(nxt)
             if result.status != "completed" and nxt.attempt >= 3:
-                raise HoexpError(
+                raise FaultError(
                     f"{nxt.condition} {run_id(nxt.kind, nxt.index, 1)}: three attempts failed "
                     f"(last: {result.reason}); stopping the session"
                 )

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hoexp.errors import HoexpError
+from hoexp.errors import UsageError
 from hoexp.plan import Plan
 from hoexp.sim.clock import FastClock, run_ticks
 from hoexp.sim.platform import PlatformModel
@@ -104,14 +104,14 @@ def with_kc(plan: Plan, kc: float | None) -> Plan:
 
     Raises
     ------
-    HoexpError
-        If `kc` is not a finite positive number.
+    UsageError
+        If `kc` is not a finite positive number (a :class:`~hoexp.errors.HoexpError`).
     """
     if kc is None:
         return plan
     kc = float(kc)
     if not (np.isfinite(kc) and kc > 0):
-        raise HoexpError(f"--kc {kc}: the controlled-element gain Kc must be a finite number > 0")
+        raise UsageError(f"--kc {kc}: the controlled-element gain Kc must be a finite number > 0")
     element = plan.controlled_element.model_copy(update={"gain_kc": kc})
     return plan.model_copy(update={"controlled_element": element})
 

@@ -31,7 +31,7 @@ import numpy as np
 
 from hoexp.analysis.grid import ArxGrid
 from hoexp.analysis.identification import identify
-from hoexp.errors import HoexpError
+from hoexp.errors import HoexpError, UsageError
 from hoexp.montecarlo.simulate import average_runs_of, f_n_key, run_seeds, simulate_block
 from hoexp.plan import Plan
 from hoexp.reports.report import C_SWEEP
@@ -144,26 +144,26 @@ def make_spec(
             f"--conditions: unknown condition(s) {', '.join(bad)} in plan {plan.name!r} (allowed: {', '.join(allowed)})"
         )
     if len(set(conditions)) != len(conditions):
-        raise HoexpError(f"--conditions: a condition is listed twice: {', '.join(conditions)}")
+        raise UsageError(f"--conditions: a condition is listed twice: {', '.join(conditions)}")
     f_ns = tuple(DEFAULT_F_NS if f_ns is None else f_ns)
     if not f_ns:
-        raise HoexpError("--fn: give at least one noise intensity F_n")
+        raise UsageError("--fn: give at least one noise intensity F_n")
     for f in f_ns:
         if not (isinstance(f, (int, float)) and math.isfinite(f) and 0 <= f < 1):
-            raise HoexpError(f"--fn: F_n = {f} must be a number in [0, 1) (F_n = var(n) / var(u))")
+            raise UsageError(f"--fn: F_n = {f} must be a number in [0, 1) (F_n = var(n) / var(u))")
     f_ns = tuple(sorted({f_n_key(f) / 1e6 for f in f_ns}))
     if int(realizations) < 1 or int(block_size) < 1:
-        raise HoexpError(f"--realizations {realizations} and the block size {block_size} must be >= 1")
+        raise UsageError(f"--realizations {realizations} and the block size {block_size} must be >= 1")
     if isinstance(average_runs, bool) or not (
         isinstance(average_runs, (int, np.integer)) and 1 <= average_runs <= MAX_AVERAGE_RUNS
     ):
-        raise HoexpError(
+        raise UsageError(
             f"--average-runs {average_runs}: give a whole number of runs from 1 to {MAX_AVERAGE_RUNS} "
             "(1: single runs, as the paper simulates; 5: the experiment's five measurement runs)"
         )
     seed = plan.seed if seed is None else int(seed)
     if seed < 0:
-        raise HoexpError(f"--seed {seed}: the seed must be >= 0")
+        raise UsageError(f"--seed {seed}: the seed must be >= 0")
     k_n = {}
     for c in conditions:
         for f in f_ns:

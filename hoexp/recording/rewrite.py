@@ -15,7 +15,7 @@ from typing import BinaryIO, TypeVar
 
 from mcap.writer import CompressionType, Writer
 
-from hoexp.errors import RecordingError
+from hoexp.errors import RecordingError, RecordingFault
 from hoexp.recording.scan import Scan
 
 __all__ = ["start_copy", "write_new_file"]
@@ -47,7 +47,7 @@ def write_new_file(dst: Path, write: Callable[[BinaryIO], T], what: str = "") ->
     except FileExistsError:
         raise RecordingError(f"cannot write {dst}{why}: it already exists and is never overwritten") from None
     except OSError as err:
-        raise RecordingError(f"cannot create {dst}{why}: {err.strerror or err}") from None
+        raise RecordingFault(f"cannot create {dst}{why}: {err.strerror or err}") from None
     try:
         with fh:
             out = write(fh)
@@ -56,7 +56,7 @@ def write_new_file(dst: Path, write: Callable[[BinaryIO], T], what: str = "") ->
     except BaseException as err:
         dst.unlink(missing_ok=True)
         if isinstance(err, OSError):
-            raise RecordingError(f"cannot write {dst}{why}: {err.strerror or err}") from None
+            raise RecordingFault(f"cannot write {dst}{why}: {err.strerror or err}") from None
         raise
     return out
 

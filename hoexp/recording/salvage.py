@@ -25,7 +25,7 @@ from pathlib import Path
 from mcap.data_stream import RecordBuilder
 from mcap.records import DataEnd, Footer, Message
 
-from hoexp.errors import RecordingError
+from hoexp.errors import RecordingFault
 
 __all__ = ["RESERVE_BYTES", "Reserve", "seal"]
 
@@ -54,7 +54,7 @@ class Reserve:
                 os.close(fd)
         except OSError as err:
             self.path.unlink(missing_ok=True)
-            raise RecordingError(
+            raise RecordingFault(
                 f"cannot keep {size // 1024} KiB free beside {recording}: {err.strerror or err}"
             ) from None
 

@@ -41,7 +41,7 @@ from mcap.records import Message
 from mcap.writer import CompressionType, Writer
 
 from hoexp import __version__
-from hoexp.errors import RecordingError
+from hoexp.errors import RecordingError, RecordingFault
 from hoexp.recording.salvage import Reserve, seal
 from hoexp.recording.schema import (
     LEVELS,
@@ -152,7 +152,7 @@ class RunWriter:
             self._reserve.release()
             self.path.unlink(missing_ok=True)  # our own, unusable file: do not block a retry
             if isinstance(err, OSError):
-                raise RecordingError(f"cannot write recording {self.path}: {err.strerror or err}") from None
+                raise RecordingFault(f"cannot write recording {self.path}: {err.strerror or err}") from None
             raise
         self._closed = False
         self._add = self._writer.add_message  # pre-bound for the hot path
@@ -163,7 +163,7 @@ class RunWriter:
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)
         except OSError as err:
-            raise RecordingError(
+            raise RecordingFault(
                 f"cannot create the folder {self.path.parent} for recording {self.path}: {err.strerror or err}"
             ) from None
         try:
@@ -174,7 +174,7 @@ class RunWriter:
                 f"(choose another run id or move the old file)"
             ) from None
         except OSError as err:
-            raise RecordingError(f"cannot create recording {self.path}: {err.strerror or err}") from None
+            raise RecordingFault(f"cannot create recording {self.path}: {err.strerror or err}") from None
 
     def _start(self, info: Mapping[str, Any], run_info: dict[str, Any]) -> None:
         w = self._writer
@@ -221,7 +221,7 @@ class RunWriter:
         if self.failure is not None:
             raise self.failure
         if self._closed:
-            raise RecordingError(f"recording {self.path} is closed; cannot write a tick")
+            raise RecordingFault(f"recording {self.path} is closed; cannot write a tick")
         t = sample[1]
         ns = self.start_time_ns + round(t * 1e9)
         data = TickSampleMsg(**dict(zip(TICK_FIELDS, sample))).SerializeToString()
@@ -264,7 +264,7 @@ class RunWriter:
             If ``details`` is not JSON-serialisable.
         """
         if self._closed:
-            raise RecordingError(f"recording {self.path} is closed; cannot write event {kind!r}")
+            raise RecordingFault(f"recording {self.path} is closed; cannot write event {kind!r}")
         level_number = LEVELS.get(level)
         if level_number is None:
             raise ValueError(f"event level must be one of {list(LEVELS)}, got {level!r}")
@@ -302,7 +302,7 @@ class RunWriter:
             If the writer is closed or the disk write fails.
         """
         if self._closed:
-            raise RecordingError(f"recording {self.path} is closed; cannot flush")
+            raise RecordingFault(f"recording {self.path} is closed; cannot flush")
         self._flush_now()
 
     def _flush_now(self) -> None:

@@ -110,7 +110,7 @@ class RerunLiveSink:
         recording_id: str | None = None,
         start_timeout_s: float = 60.0,
     ):
-        from hoexp.errors import HoexpError
+        from hoexp.errors import FaultError
         from hoexp.replay.viewer import DEFAULT_CONNECT, DEFAULT_PORT, check_viewer, spawn_viewer
 
         if not rate_hz > 0:
@@ -155,7 +155,7 @@ class RerunLiveSink:
             self._log.seek(0)
             tail = self._log.read().decode(errors="replace").strip().splitlines()[-2:]
             self._log.close()
-            raise HoexpError(f"the rerun live sender did not start ({line or 'no answer'}): " + " / ".join(tail))
+            raise FaultError(f"the rerun live sender did not start ({line or 'no answer'}): " + " / ".join(tail))
         self._samples: collections.deque = collections.deque()
         self._events: collections.deque = collections.deque()
         self.queued = 0

@@ -25,7 +25,7 @@ import time
 from pathlib import Path
 from urllib.parse import urlparse
 
-from hoexp.errors import HoexpError, RecordingError
+from hoexp.errors import FaultError, HoexpError, RecordingError, UsageError
 
 __all__ = [
     "DEFAULT_CONNECT",
@@ -57,7 +57,7 @@ def rerun_executable() -> str:
 def _host_port(url: str) -> tuple[str, int]:
     parsed = urlparse(url)
     if parsed.scheme not in ("rerun", "rerun+http", "rerun+https") or parsed.path.rstrip("/") != "/proxy":
-        raise HoexpError(f"--connect {url}: expected a viewer address like {DEFAULT_CONNECT}")
+        raise UsageError(f"--connect {url}: expected a viewer address like {DEFAULT_CONNECT}")
     return parsed.hostname or "127.0.0.1", parsed.port or DEFAULT_PORT
 
 
@@ -122,7 +122,7 @@ def spawn_viewer(port: int = DEFAULT_PORT, *, timeout_s: float = 20.0) -> str:
         log.seek(0)
         tail = [line for line in log.read().decode(errors="replace").splitlines() if "rror" in line][-2:]
         log.close()
-        return HoexpError(
+        return FaultError(
             f"the rerun viewer exited at start (status {proc.returncode}): "
             + (" / ".join(tail) or "no message")
             + "; use --save OUT.rrd where no display is available"
@@ -143,7 +143,7 @@ def spawn_viewer(port: int = DEFAULT_PORT, *, timeout_s: float = 20.0) -> str:
             log.close()  # the viewer keeps writing to its own descriptor of the (unlinked) file
             return url
         time.sleep(0.1)
-    raise HoexpError(f"the rerun viewer did not listen on 127.0.0.1:{port} within {timeout_s:.0f} s")
+    raise FaultError(f"the rerun viewer did not listen on 127.0.0.1:{port} within {timeout_s:.0f} s")
 
 
 def attach_sink(rec, *, save=None, connect: str | None = None, blueprint=None) -> None:
@@ -247,7 +247,7 @@ def _merge(parts: list[Path], out: Path) -> None:
         timeout=600,
     )
     if done.returncode != 0:
-        raise HoexpError(f"rerun rrd merge failed for {out}: {done.stderr.strip()[-400:]}")
+        raise FaultError(f"rerun rrd merge failed for {out}: {done.stderr.strip()[-400:]}")
 
 
 def replay(

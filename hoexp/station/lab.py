@@ -30,7 +30,7 @@ import subprocess
 from dataclasses import dataclass
 from pathlib import Path
 
-from hoexp.errors import HoexpError
+from hoexp.errors import FaultError, HoexpError, UsageError
 from hoexp.interfaces import role_keys
 from hoexp.plan.names import check_name
 
@@ -165,7 +165,7 @@ def client_config(role: str, connect: str, folder: str = ".") -> dict:
 def _openssl(openssl: str, *args: str, cwd: Path) -> None:
     proc = subprocess.run([openssl, *args], cwd=cwd, capture_output=True, text=True)
     if proc.returncode != 0:
-        raise HoexpError(f"openssl {args[0]} failed: {proc.stderr.strip().splitlines()[-1] if proc.stderr else ''}")
+        raise FaultError(f"openssl {args[0]} failed: {proc.stderr.strip().splitlines()[-1] if proc.stderr else ''}")
 
 
 def _sign(openssl: str, out: Path, name: str, extensions: str, days: int) -> None:
@@ -212,7 +212,7 @@ def make_lab(
     """
     check_name("station name", station)
     if not router_host or any(c in router_host for c in "/, \n"):
-        raise HoexpError(f"--router {router_host!r}: give the router's IP address or host name")
+        raise UsageError(f"--router {router_host!r}: give the router's IP address or host name")
     if shutil.which(openssl) is None:
         raise HoexpError(f"{openssl!r} not found: install OpenSSL (Debian: apt install openssl)")
     out = Path(out)

@@ -7,6 +7,8 @@ from pathlib import Path
 import pytest
 from conftest import ROOT
 
+from hoexp.errors import ExitStatus
+
 APPS = sorted((ROOT / "apps").glob("*.py"))
 
 
@@ -21,5 +23,5 @@ def test_plan_error_reaches_the_user_without_traceback(tmp_path):
     bad = tmp_path / "bad.yaml"
     bad.write_text("name: bad\nconditions: {C0: {display: sideways}}\n")
     proc = subprocess.run([sys.executable, "-m", "hoexp", "plan", str(bad)], capture_output=True, text=True, timeout=60)
-    assert proc.returncode == 2
+    assert proc.returncode == ExitStatus.REFUSED
     assert "bad.yaml" in proc.stderr and "conditions.C0.display" in proc.stderr and "Traceback" not in proc.stderr

@@ -10,6 +10,7 @@ import pytest
 from conftest import PLANS, free_port
 
 from hoexp.console.tui import ConsoleApp
+from hoexp.errors import ExitStatus
 from hoexp.plan import load_plan
 from hoexp.recording import read_run
 
@@ -149,4 +150,4 @@ def test_loop_process_rejects_unknown_condition(tmp_path):
         text=True,
         timeout=60,
     )
-    assert proc.returncode == 2 and "allowed: C0, C3" in proc.stderr and "Traceback" not in proc.stderr
+    assert proc.returncode == ExitStatus.REFUSED and "allowed: C0, C3" in proc.stderr and "Traceback" not in proc.stderr

@@ -17,6 +17,7 @@ from pathlib import Path
 
 import pytest
 
+from hoexp.errors import ExitStatus
 from hoexp.recording import read_run
 
 pytestmark = pytest.mark.skipif(
@@ -133,7 +134,7 @@ def test_real_time_run_stops_at_once_when_the_disk_fills(small_disk):
     stopped_after_s = time.monotonic() - filled_at
     assert "Traceback" not in err, err
     result = json.loads(out.strip().splitlines()[-1])
-    assert proc.returncode == 3 and result["status"] == "invalid", (out, err)
+    assert proc.returncode == ExitStatus.INVALID_RUN and result["status"] == "invalid", (out, err)
     assert "No space left on device" in result["reason"] and "closed the file" in result["recording_error"]
     # The run stopped at the next flush (1 s of run time, 0.5 s at --speed 2), not after its 23.5 s.
     assert stopped_after_s < 5, stopped_after_s
@@ -147,8 +148,12 @@ def test_fast_session_on_a_filling_disk_ends_with_one_clear_line(small_disk):
     disk = small_disk("230m")
     _fill_when("smoke/1/*/training-01.mcap", disk, 0.0)
     proc = subprocess.run(_cmd(disk, "session", "fast", "--no-announce"), capture_output=True, text=True, timeout=120)
-    assert proc.returncode == 2 and "Traceback" not in proc.stderr, proc.stderr
+    assert "Traceback" not in proc.stderr, proc.stderr
     message = proc.stderr.strip().splitlines()[-1]
-    assert ("No space left on device" in message and "start it again to resume" in message) or "MiB free" in message
+    if "MiB free" in message:  # refused before a run started
+        assert proc.returncode == ExitStatus.REFUSED, proc.stderr
+    else:  # the disk filled up under a run: a fault
+        assert "No space left on device" in message and "start it again to resume" in message, message
+        assert proc.returncode == ExitStatus.FAULT, proc.stderr
     for path in disk.rglob("*.mcap"):  # whatever reached the disk reads
         read_run(path)

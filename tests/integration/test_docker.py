@@ -13,6 +13,7 @@ import yaml
 from conftest import ROOT, free_port
 
 from hoexp.cli import build_parser
+from hoexp.errors import ExitStatus
 
 DOCKER = ROOT / "docker"
 
@@ -203,4 +204,8 @@ def test_unreachable_scheduler_is_a_clear_error(tmp_path):
         text=True,
         timeout=120,
     )
-    assert out.returncode == 2 and "cannot reach the Dask scheduler" in out.stderr and "Traceback" not in out.stderr
+    assert (
+        out.returncode == ExitStatus.REFUSED
+        and "cannot reach the Dask scheduler" in out.stderr
+        and "Traceback" not in out.stderr
+    )

@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from hoexp.errors import ExitStatus
 from hoexp.exchange.export import INDEX_COLUMNS
 from hoexp.recording import read_run
 from hoexp.sim.signals import SIGNALS, TICK_FIELDS
@@ -229,7 +230,7 @@ def test_refuses_to_overwrite_and_names_the_file(session, exported):
     folder = exported["mat"]
     before = {p: p.read_bytes() for p in folder.rglob("*") if p.is_file()}
     proc = hoexp("export", session, "--format", "mat", "--out", folder)
-    assert proc.returncode == 2, proc.stdout + proc.stderr
+    assert proc.returncode == ExitStatus.REFUSED, proc.stdout + proc.stderr
     assert "never overwrites" in proc.stderr and str(folder) in proc.stderr and "Traceback" not in proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1
     assert {p: p.read_bytes() for p in folder.rglob("*") if p.is_file()} == before
@@ -239,7 +240,7 @@ def test_refuses_to_overwrite_and_names_the_file(session, exported):
     target.parent.mkdir(parents=True)
     target.write_text("mine\n")
     proc = hoexp("export", session, "--format", "csv", "--out", other)
-    assert proc.returncode == 2 and f"{target} exists" in proc.stderr, proc.stderr
+    assert proc.returncode == ExitStatus.REFUSED and f"{target} exists" in proc.stderr, proc.stderr
     assert target.read_text() == "mine\n" and sorted(p.name for p in other.rglob("*")) == ["C3", "training-01.csv"]
 
 
@@ -252,7 +253,7 @@ def test_unreadable_files_are_named_and_the_others_exported(session, tmp_path):
     (copy / "C3" / "killed.mcap").write_bytes(whole[: len(whole) // 2])  # a writer killed mid-run
     out = tmp_path / "out"
     proc = hoexp("export", copy, "--format", "csv", "--out", out)
-    assert proc.returncode == 1, proc.stdout + proc.stderr
+    assert proc.returncode == ExitStatus.PARTIAL, proc.stdout + proc.stderr
     log = proc.stdout + proc.stderr
     assert "Traceback" not in log
     assert "2 of 9 recording(s) could not be read" in proc.stderr
@@ -277,10 +278,10 @@ def test_single_file_and_missing_path(session, tmp_path):
         "measurement-01.parquet",
     ]
     proc = hoexp("export", tmp_path / "nope", "--format", "csv", "--out", tmp_path / "x")
-    assert proc.returncode == 2 and "does not exist" in proc.stderr and "Traceback" not in proc.stderr
+    assert proc.returncode == ExitStatus.REFUSED and "does not exist" in proc.stderr and "Traceback" not in proc.stderr
     (tmp_path / "empty_dir").mkdir()
     proc = hoexp("export", tmp_path / "empty_dir", "--format", "csv", "--out", tmp_path / "x")
-    assert proc.returncode == 2 and "no recordings" in proc.stderr, proc.stderr
+    assert proc.returncode == ExitStatus.REFUSED and "no recordings" in proc.stderr, proc.stderr
     assert not (tmp_path / "x").exists()
 
 
@@ -293,7 +294,7 @@ def test_parquet_without_pyarrow_names_the_extra(session, tmp_path):
     proc = subprocess.run(
         [sys.executable, "-c", code, "export", *args, "--format", "parquet"], capture_output=True, text=True
     )
-    assert proc.returncode == 2, proc.stderr
+    assert proc.returncode == ExitStatus.REFUSED, proc.stderr
     assert proc.stderr.strip() == (
         "hoexp: error: `hoexp export --format parquet` needs the optional part 'data' (pyarrow is not "
         "installed): pip install 'hoexp[data]'"

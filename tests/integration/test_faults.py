@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from conftest import free_port
 
-from hoexp.errors import HoexpError
+from hoexp.errors import ExitStatus, HoexpError
 from hoexp.experiment.headless import headless_session
 from hoexp.recording import read_run
 from hoexp.recording.paths import check_recordings_folder
@@ -138,7 +138,7 @@ def test_unwritable_or_full_recordings_folder_fails_before_a_run(tmp_path):
         text=True,
         timeout=60,
     )
-    assert proc.returncode == 2 and "is not writable" in proc.stderr and "Traceback" not in proc.stderr
+    assert proc.returncode == ExitStatus.REFUSED and "is not writable" in proc.stderr and "Traceback" not in proc.stderr
     with pytest.raises(HoexpError, match="MiB free"):
         check_recordings_folder(tmp_path, min_free_bytes=1 << 62)
 
@@ -157,7 +157,11 @@ def test_absent_router_is_a_clear_error_without_hang(tmp_path):
         timeout=60,
     )
     assert time.monotonic() - t0 < 30
-    assert proc.returncode == 2 and "is the router running" in proc.stderr and "Traceback" not in proc.stderr
+    assert (
+        proc.returncode == ExitStatus.REFUSED
+        and "is the router running" in proc.stderr
+        and "Traceback" not in proc.stderr
+    )
 
 
 def test_non_loopback_endpoint_refused():

@@ -26,6 +26,7 @@ from scipy import signal
 
 from hoexp.analysis import identify
 from hoexp.analysis.grid import ArxGrid
+from hoexp.errors import ExitStatus
 from hoexp.exchange.foreign import (
     ForeignDataError,
     TableSpec,
@@ -270,7 +271,7 @@ def test_missing_column_names_the_file_the_column_and_the_columns(tmp_path, loop
 def test_unknown_format_and_bad_cells_are_named(tmp_path, loop):
     (tmp_path / "run.xlsx").write_bytes(b"PK\x03\x04 not a table")
     res = hoexp_cli("analyze", "run.xlsx", "--out", "rep", cwd=tmp_path)
-    assert res.returncode == 2 and "Traceback" not in res.stderr
+    assert res.returncode == ExitStatus.REFUSED and "Traceback" not in res.stderr
     assert "run.xlsx" in res.stderr and ".csv" in res.stderr and ".mat" in res.stderr and ".parquet" in res.stderr
     t, u, e, x = (s[:600] for s in at(loop, 60.0))
     path = write_csv(tmp_path / "bad.csv", t, u, e, x, names=("time", "u", "e", "x"), units=False)
@@ -278,7 +279,7 @@ def test_unknown_format_and_bad_cells_are_named(tmp_path, loop):
     lines[10] = lines[10].replace(lines[10].split(",")[2], "n/a")
     path.write_text("\n".join(lines) + "\n")
     res = hoexp_cli("analyze", "bad.csv", "--out", "rep", cwd=tmp_path)
-    assert res.returncode == 2 and "Traceback" not in res.stderr
+    assert res.returncode == ExitStatus.REFUSED and "Traceback" not in res.stderr
     assert "bad.csv: line 11, column 'e': 'n/a' is not a number" in res.stderr, res.stderr
 
 

@@ -11,6 +11,8 @@ from pathlib import Path
 
 import pytest
 
+from hoexp.errors import ExitStatus
+
 ROOT = Path(__file__).resolve().parents[2]
 
 
@@ -113,6 +115,6 @@ def test_wheel_with_core_lock_runs_demo_outside_the_source_tree(tmp_path):
         (["export", "recordings", "--format", "parquet", "--out", "x"], "data"),
     ):
         rc, log = _run([hoexp, *cmd], work, env, timeout=120)
-        assert rc == 2, (cmd, log)
+        assert rc == ExitStatus.REFUSED, (cmd, log)
         assert f"pip install 'hoexp[{extra}]'" in log and "Traceback" not in log, (cmd, log)
         assert len(log.strip().splitlines()) == 1, (cmd, log)

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from conftest import free_port
 
-from hoexp.errors import HoexpError
+from hoexp.errors import ExitStatus, HoexpError
 from hoexp.experiment.run import RunSpec, execute_run
 from hoexp.plan import load_plan, plan_sha256
 from hoexp.recording import read_run
@@ -103,7 +103,7 @@ def test_session_with_the_platform_process_exits_when_done(tmp_path, short_plan)
     ]
     t0 = time.monotonic()
     refused = subprocess.run(cmd, capture_output=True, text=True, timeout=60)  # no platform running
-    assert refused.returncode == 2 and "no motion platform is alive" in refused.stderr
+    assert refused.returncode == ExitStatus.REFUSED and "no motion platform is alive" in refused.stderr
     assert time.monotonic() - t0 < 30
     with subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True) as session:
         time.sleep(0.5)  # the session is the router; the platform connects to it

@@ -11,7 +11,7 @@ import pytest
 import yaml
 from conftest import PLANS
 
-from hoexp.errors import PlanError
+from hoexp.errors import ExitStatus, PlanError
 from hoexp.plan import parse_plan
 
 SMOKE = yaml.safe_load((PLANS / "smoke.yaml").read_text())
@@ -101,6 +101,6 @@ def test_unreachable_f_n_is_one_line(tmp_path):
         status = main(
             ["session", "smoke", "--subject", "1", "--f-n", "0.6", "--no-announce", "--recordings", str(tmp_path)]
         )
-    assert status == 2
+    assert status == ExitStatus.REFUSED
     message = err.getvalue().strip()
     assert message.startswith("hoexp: error: --f-n 0.6: F_n = 0.6 cannot be reached") and "\n" not in message
