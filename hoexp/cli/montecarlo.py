@@ -27,7 +27,9 @@ def add_montecarlo_command(subparsers) -> None:
         "Results are stored per realization: an interrupted study resumes, a finished one is not "
         "recomputed.",
     )
-    p.add_argument("plan", metavar="PLAN", help="plan file (YAML) or the name of a shipped plan, e.g. roggenkamper2016_yaw")
+    p.add_argument(
+        "plan", metavar="PLAN", help="plan file (YAML) or the name of a shipped plan, e.g. roggenkamper2016_yaw"
+    )
     p.add_argument(
         "--conditions",
         default=None,
