@@ -26,6 +26,7 @@ import numpy as np
 
 from hoexp.analysis.grid import ArxGrid
 from hoexp.analysis.resample import resampling_method
+from hoexp.errors import UsageError
 from hoexp.exchange.forcing_window import (
     BIN_TOLERANCE,
     Forcing,
@@ -101,13 +102,13 @@ class TableSpec:
 
     def __post_init__(self):
         if self.fs_hz is not None and self.time is not None:
-            raise ForeignDataError("give either a sample rate (--fs) or a time column (--time), not both")
+            raise UsageError("give either a sample rate (--fs) or a time column (--time), not both")
         if self.fs_hz is not None and not (math.isfinite(self.fs_hz) and self.fs_hz > 0):
-            raise ForeignDataError(f"--fs {self.fs_hz!r}: the sample rate must be a positive number of Hz")
+            raise UsageError(f"--fs {self.fs_hz!r}: the sample rate must be a positive number of Hz")
         for name in ("window_s", "start_s"):
             v = getattr(self, name)
             if v is not None and not (math.isfinite(v) and (v > 0 if name == "window_s" else True)):
-                raise ForeignDataError(
+                raise UsageError(
                     f"--{name.replace('_', '-')} {v!r}: give a {'positive ' * (name == 'window_s')}number of seconds"
                 )
 
