@@ -18,7 +18,7 @@ import sys
 import time
 from pathlib import Path
 
-from hoexp.errors import ExitStatus, FaultError, HoexpError
+from hoexp.errors import HoexpError
 from hoexp.experiment.run import parse_run_id
 from hoexp.experiment.session import NextRun, journal, scan_condition, session_progress
 from hoexp.plan import Plan
@@ -117,7 +117,7 @@ class ConsoleController:
         deadline = time.monotonic() + timeout_s
         while not self.platform_alive:
             if self.platform_proc.poll() is not None or time.monotonic() > deadline:
-                raise FaultError("the platform process did not come up (try `hoexp platform PLAN` by hand to see why)")
+                raise HoexpError("the platform process did not come up (try `hoexp platform PLAN` by hand to see why)")
             time.sleep(0.05)
 
     def progress(self):
@@ -183,8 +183,7 @@ class ConsoleController:
             msg = (err.strip().splitlines() or ["no output"])[-1]
             self.last = None
             journal(self.session_dir, "run_failed_to_start", run_id=self.current.run_id, error=msg)
-            refused = self.loop_proc.returncode == ExitStatus.REFUSED  # e.g. no platform alive: nothing recorded
-            raise (HoexpError if refused else FaultError)(f"the loop process for {self.current.run_id} failed: {msg}")
+            raise HoexpError(f"the loop process for {self.current.run_id} failed: {msg}")
         self.last = json.loads(line)
         journal(
             self.session_dir, "run_end", **{k: self.last[k] for k in ("run_id", "condition", "status", "rms_e_deg")}
@@ -213,7 +212,7 @@ class ConsoleController:
                 + (f" {res['reason']}" if res.get("reason") else "")
             )
             if res["status"] != "completed" and nxt.attempt >= 3:
-                raise FaultError(f"{nxt.run_id}: three attempts failed (last: {res['reason']})")
+                raise HoexpError(f"{nxt.run_id}: three attempts failed (last: {res['reason']})")
         journal(self.session_dir, "console_auto_end")
         return progress
 

@@ -18,14 +18,13 @@ from pathlib import Path
 
 import numpy as np
 
-from hoexp.errors import ExitStatus, HoexpError
+from hoexp.errors import HoexpError
 from hoexp.experiment.run import RunSpec, execute_run
 from hoexp.experiment.session import NextRun
 from hoexp.plan import Plan
 from hoexp.recording.paths import run_folder
 
-EXIT_STATUS = {"completed": ExitStatus.OK, "invalid": ExitStatus.INVALID_RUN, "aborted": ExitStatus.INTERRUPTED}
-"""``hoexp run``'s exit status per run outcome (the values are rows of :class:`hoexp.errors.ExitStatus`)."""
+EXIT_STATUS = {"completed": 0, "invalid": 3, "aborted": 130}
 
 
 @dataclass

@@ -59,8 +59,8 @@ def test_exit_statuses_are_distinct_and_match_the_run_outcomes():
 
     values = [int(s) for s in ExitStatus]
     assert len(set(values)) == len(values)
-    assert EXIT_STATUS == {"completed": 0, "invalid": 3, "aborted": 130}
-    assert set(EXIT_STATUS.values()) <= set(ExitStatus)
+    named = {"completed": ExitStatus.OK, "invalid": ExitStatus.INVALID_RUN, "aborted": ExitStatus.INTERRUPTED}
+    assert named == EXIT_STATUS  # hoexp run's outcomes are rows of the table
     assert ExitStatus.USAGE == 2  # argparse's own status
     for status in ExitStatus:
         assert status.summary and "\n" not in status.summary
