@@ -14,6 +14,7 @@ import pytest
 from conftest import ROOT, free_port
 from test_interfaces import _capture, check_message
 
+from hoexp.errors import ExitStatus
 from hoexp.recording.reader import read_run
 
 pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning")
@@ -107,7 +108,7 @@ def test_one_display_process_serves_two_runs_and_their_recordings_hold_its_frame
 
 def test_a_session_run_without_the_display_is_refused_in_one_line(tmp_path):
     done = _run(f"tcp/127.0.0.1:{free_port()}", tmp_path / "rec", "training", 1, timeout=60)
-    assert done.returncode == 2, done.stdout + done.stderr
+    assert done.returncode == ExitStatus.REFUSED, done.stdout + done.stderr
     assert "no participant display is alive" in done.stderr and "hoexp display PLAN" in done.stderr
     assert "Traceback" not in done.stderr
     assert not list((tmp_path / "rec").rglob("*.mcap"))
