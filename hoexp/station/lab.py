@@ -30,6 +30,7 @@ from __future__ import annotations
 import json
 import shutil
 import subprocess
+import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -169,7 +170,8 @@ def client_config(role: str, connect: str, folder: str = ".") -> dict:
 def _openssl(openssl: str, *args: str, cwd: Path) -> None:
     proc = subprocess.run([openssl, *args], cwd=cwd, capture_output=True, text=True)
     if proc.returncode != 0:
-        raise FaultError(f"openssl {args[0]} failed: {proc.stderr.strip().splitlines()[-1] if proc.stderr else ''}")
+        lines = proc.stderr.strip().splitlines()
+        raise FaultError(f"openssl {args[0]} failed (exit {proc.returncode}): {lines[-1] if lines else 'no message'}")
 
 
 def _sign(openssl: str, out: Path, name: str, extensions: str, days: int) -> None:
@@ -222,7 +224,19 @@ def make_lab(
     out = Path(out)
     if out.exists():
         raise HoexpError(f"{out} exists; a lab's keys are never overwritten (choose a new folder)")
-    out.mkdir(parents=True)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    final, out = out, Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
+    try:
+        _make_lab(out, router_host, port, station, days, openssl)
+        out.rename(final)  # all or nothing: a failed run leaves no half-made folder (and no stray ca.key)
+    except BaseException:
+        shutil.rmtree(out, ignore_errors=True)
+        raise
+    return sorted(final.iterdir())
+
+
+def _make_lab(out: Path, router_host: str, port: int, station: str, days: int, openssl: str) -> None:
+    out.chmod(0o700)
     _openssl(openssl, "req", "-x509", "-newkey", "ec", "-pkeyopt", "ec_paramgen_curve:P-256", "-nodes",
              "-keyout", "ca.key", "-out", "ca.pem", "-days", "3650", "-subj", f"/CN=hoexp lab CA {station}",
              "-addext", "basicConstraints=critical,CA:TRUE", "-addext", "keyUsage=critical,keyCertSign,cRLSign",
@@ -240,7 +254,7 @@ def make_lab(
         _json5(
             f"hoexp station {station!r}: the router (`hoexp router --zenoh-config router.json5`).\n"
             "Needs ca.pem, router.key, router.pem beside it. Made by `hoexp lab-config`.",
-            router_config(f"tls/0.0.0.0:{port}", station),
+            router_config(f"tls/[::]:{port}" if ":" in host else f"tls/0.0.0.0:{port}", station),
         )
     )
     for role, spec in ROLES.items():
@@ -251,4 +265,3 @@ def make_lab(
                 client_config(role, f"tls/{address}:{port}"),
             )
         )
-    return sorted(out.iterdir())

@@ -73,3 +73,12 @@ def test_a_config_naming_a_missing_certificate_is_one_clear_error(tmp_path):
                       'transport: {link: {tls: {root_ca_certificate: "./ca.pem"}}}}')  # fmt: skip
     with pytest.raises(HoexpError, match=r"root_ca_certificate names .*ca\.pem, which does not exist"):
         open_session(config_file=str(config))
+
+
+def test_a_failing_openssl_leaves_no_half_made_lab(tmp_path):
+    from hoexp.errors import FaultError
+    from hoexp.station.lab import make_lab
+
+    with pytest.raises(FaultError, match=r"openssl req failed \(exit 1\): no message"):
+        make_lab(tmp_path / "lab", "192.0.2.1", openssl="false")  # exits 1 without a word
+    assert list(tmp_path.iterdir()) == []  # neither the folder nor a temporary one (nor a ca.key)
