@@ -21,7 +21,7 @@ import numpy as np
 from mcap.records import Channel
 
 from hoexp.errors import RecordingError
-from hoexp.recording.scan import Scan, scan_file
+from hoexp.recording.scan import MAGIC, Scan, scan_file
 from hoexp.recording.schema import (
     DISPLAY_FRAME_FIELDS,
     DISPLAY_FRAME_SCHEMA,
@@ -270,7 +270,7 @@ def _decode(scan: Scan) -> Run:
 
 def _has_footer(path: Path) -> bool:
     """Whether a file ends with the MCAP closing magic (a writer that finished)."""
-    magic = b"\x89MCAP0\r\n"
+    magic = MAGIC
     try:
         with open(path, "rb") as fh:
             fh.seek(0, os.SEEK_END)

@@ -26,13 +26,12 @@ from mcap.data_stream import RecordBuilder
 from mcap.records import DataEnd, Footer, Message
 
 from hoexp.errors import RecordingFault
+from hoexp.recording.scan import MAGIC
 
 __all__ = ["RESERVE_BYTES", "Reserve", "seal"]
 
 RESERVE_BYTES = 256 * 1024
 """Room kept free beside each recording for closing it after a disk-full error."""
-
-_MAGIC = b"\x89MCAP0\r\n"
 
 
 class Reserve:
@@ -74,7 +73,7 @@ def seal(path: Path, good_bytes: int, tail: list[Message]) -> str:
                 message.write(out)
             DataEnd(data_section_crc=0).write(out)
             Footer(summary_start=0, summary_offset_start=0, summary_crc=0).write(out)
-            fh.write(out.end() + _MAGIC)
+            fh.write(out.end() + MAGIC)
             fh.flush()
             os.fsync(fh.fileno())
     except OSError as err:

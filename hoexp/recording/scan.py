@@ -23,12 +23,14 @@ import zstandard
 from mcap.data_stream import ReadDataStream
 from mcap.records import Channel, Chunk, Footer, Header, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
+from mcap.writer import MCAP0_MAGIC
 
 from hoexp.errors import RecordingError
 
 __all__ = ["RecordingTooLarge", "Scan", "ScanLimits", "scan_file"]
 
-_MAGIC = b"\x89MCAP0\r\n"
+MAGIC = MCAP0_MAGIC
+"""The bytes an MCAP file starts and ends with (``mcap.writer.MCAP0_MAGIC``)."""
 _MSG_HEAD = struct.Struct("<HIQQ")  # channel id, sequence, log time, publish time
 
 
@@ -201,10 +203,10 @@ def scan_file(path: str | os.PathLike[str], limits: ScanLimits | None = None) ->
     except OSError as err:
         raise RecordingError(f"cannot open recording {path}: {err.strerror or err}") from None
     with fh:
-        start = fh.read(len(_MAGIC))
-        if start != _MAGIC[: len(start)]:
+        start = fh.read(len(MAGIC))
+        if start != MAGIC[: len(start)]:
             raise RecordingError(f"{path} is not an MCAP file (it does not start with the MCAP magic)")
-        if len(start) < len(_MAGIC):
+        if len(start) < len(MAGIC):
             raise RecordingError(f"recording {path} is truncated inside the MCAP magic ({size} bytes)")
         fh.seek(0)
         records = StreamReader(fh, emit_chunks=True, record_size_limit=size).records
