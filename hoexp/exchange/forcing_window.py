@@ -156,9 +156,9 @@ def _bins_valid(bins: np.ndarray, n: int) -> bool:
 
 
 def _periodic_window(omega: np.ndarray, n_min: int, n_max: int, fs: float) -> tuple[int, float] | None:
-    """Longest window length (samples, ``n_min .. n_max``) in which every forcing frequency lies
-    within :data:`BIN_TOLERANCE` of a distinct DFT bin: the last stretch of such lengths, and in
-    it the length closest to the bins."""
+    """A window length (samples, ``n_min .. n_max``) in which every forcing frequency lies within
+    :data:`BIN_TOLERANCE` of a distinct DFT bin: among the longest stretch of such lengths (the one
+    nearest `n_max`), the length whose bins the frequencies fit best — not necessarily the longest."""
     stretch: list[tuple[float, int]] = []  # (deviation, -length) of the fitting lengths, longest first
     hi = n_max
     while hi >= n_min:  # scan down in chunks (a long file has many candidate lengths)

@@ -235,9 +235,10 @@ def load_run(
 
     * ``window_s`` given: from ``start_s`` if given, else the *last* ``window_s`` seconds (the run-in
       comes first, as in the paper's runs).
-    * else, with forcing frequencies: the longest stretch at the end of the data (or from ``start_s``)
-      in which every forcing frequency lies within :data:`BIN_TOLERANCE` of a DFT bin (an integer
-      number of periods of every sine; the FC estimates need it). A ``window_s`` in the forcing
+    * else, with forcing frequencies: at the end of the data (or from ``start_s``), a length from
+      the longest stretch in which every forcing frequency lies within :data:`BIN_TOLERANCE` of a
+      DFT bin, the one closest to the bins (an integer number of periods of every sine; the FC
+      estimates need it). A ``window_s`` in the forcing
       YAML counts as given.
     * else: everything from ``start_s`` (default: the whole file).
 
