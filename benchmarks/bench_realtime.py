@@ -130,10 +130,24 @@ def main() -> None:
     proc.wait(20)
     s = run.signals
     late = s["tick_lateness"] * 1e3
+    if late.max() > 10:
+        print(
+            "late ticks (> 10 ms):",
+            [(int(k), round(float(v), 1)) for k, v in zip(np.flatnonzero(late > 10), late[late > 10])][:20],
+        )
     cpu = (r1.ru_utime - r0.ru_utime + r1.ru_stime - r0.ru_stime) / (t1 - t0)
     rtt = np.array(link.round_trips) * 1e3
     end = [e for e in run.events if e["kind"] == "run_end"][0]
-    print(f"run: {result.status}, {len(late)} ticks, {t1 - t0:.1f} s wall, scheduling: {end['scheduling']}")
+    why = f" ({result.reason})" if result.reason else ""
+    print(f"run: {result.status}{why}, {len(late)} ticks, {t1 - t0:.1f} s wall, scheduling: {end['scheduling']}")
+    if put_s:
+        worst = np.argsort(put_s)[-5:]
+        print(
+            "slowest puts at ticks",
+            sorted(int(i) for i in worst),
+            [round(put_s[i] * 1e3, 1) for i in sorted(worst)],
+            "ms",
+        )
     print(
         f"tick start lateness: p50 {np.percentile(late, 50):.3f} ms, p99 {np.percentile(late, 99):.3f} ms, "
         f"max {late.max():.3f} ms; overruns {end['overruns']}"

@@ -7,6 +7,7 @@ over the measurement window (the participant's feedback) is in the ``run_end`` e
 
 from __future__ import annotations
 
+import gc
 import hashlib
 import math
 import re
@@ -191,6 +192,7 @@ def execute_run(
     switch = sys.getswitchinterval()
     if realtime:
         sys.setswitchinterval(0.0005)
+        _pause_gc()
     try:
         writer.write_event(
             0.0,
@@ -232,6 +234,8 @@ def execute_run(
         _end(writer, sink, loop, status, reason, clock, end_details)
     finally:
         sys.setswitchinterval(switch)
+        if realtime:
+            _resume_gc()
         writer.close()
     ticks = sink.ticks
     if raw.failure is not None:  # also a failure the run did not see: at its end, in the footer, on the thread
@@ -243,6 +247,21 @@ def execute_run(
         recording_error += f"; {raw.salvage}"
         ticks = raw.ticks_kept
     return RunResult(Path(path), spec.run_id, sink.rms_e, ticks, status, reason, recording_error)
+
+
+def _pause_gc() -> None:
+    """No cyclic garbage collection during a real-time run: a full collection walks every object of
+    the process (zenoh, numpy, the recording) and holds the GIL meanwhile. Objects alive now are
+    frozen out of later collections; reference counting still frees everything without cycles, and
+    the cycles wait for :func:`_resume_gc`."""
+    gc.collect()
+    gc.freeze()
+    gc.disable()
+
+
+def _resume_gc() -> None:
+    gc.enable()
+    gc.unfreeze()
 
 
 def _end(writer, sink, loop, status, reason, clock, end_details=None) -> None:
