@@ -2,15 +2,18 @@
 platform as processes.
 
 :class:`ConsoleController` holds the logic (tested without a terminal): it starts the
-platform stand-in, asks :func:`~hoexp.session.session_progress` for the next run, starts a
-loop process (``hoexp run``) for it, follows its live status over zenoh, and journals every
-operator action in the subject's ``session.log.jsonl``. ``--auto`` runs the whole session
-non-interactively; otherwise :mod:`hoexp.console_tui` shows it in a Textual terminal UI.
+platform stand-in, asks :func:`~hoexp.experiment.session.session_progress` for the next run,
+starts a loop process (``hoexp run``) for it, follows its live status (with the e trace) and
+the analysis service over zenoh, keeps the session's time estimate and break schedule, and
+journals every operator action, with its reason, in the subject's ``session.log.jsonl``.
+``--auto`` runs the whole session non-interactively; otherwise :mod:`hoexp.console.tui` shows
+it in a Textual terminal UI.
 """
 
 from __future__ import annotations
 
 import json
+import math
 import os
 import signal
 import subprocess
@@ -18,14 +21,29 @@ import sys
 import time
 from pathlib import Path
 
+from hoexp.console import estimate as est
+from hoexp.console import journal as jr
+from hoexp.console import views
+from hoexp.console.auto import run_auto
+from hoexp.console.live import Health, check_analysis, check_status
 from hoexp.errors import HoexpError
 from hoexp.experiment.run import parse_run_id
-from hoexp.experiment.session import NextRun, journal, scan_condition, session_progress
+from hoexp.experiment.session import NextRun, check_reason, journal, scan_condition, session_progress, skip_slot
 from hoexp.plan import Plan
 from hoexp.plan.names import check_name
 from hoexp.recording.lock import SessionLock
 from hoexp.recording.paths import run_folder
 from hoexp.station.transport import decode_json, key, open_session
+
+
+def loop_speed(loop_args) -> float:
+    """Real-time factor of the loop processes from their arguments (``inf`` for the fast clock)."""
+    args = list(loop_args)
+    if "--clock" in args and args[args.index("--clock") + 1] == "fast":
+        return math.inf
+    if "--speed" in args:
+        return float(args[args.index("--speed") + 1])
+    return 1.0
 
 
 class ConsoleController:
@@ -42,6 +60,8 @@ class ConsoleController:
     station : str
     loop_args : list of str
         Extra arguments for every ``hoexp run`` (pilot, clock, speed, display...).
+    log : callable(str)
+        Where messages go (Rich markup allowed: the TUI renders it, ``--auto`` prints it).
     """
 
     def __init__(
@@ -61,33 +81,81 @@ class ConsoleController:
         self.order = plan.condition_order(subject)
         self.recordings = Path(recordings)
         self.endpoint, self.station, self.loop_args, self.log = endpoint, station, list(loop_args), log
+        self.speed = loop_speed(self.loop_args)
+        self.duration_s = est.run_duration_s(plan)
         self.session_dir = run_folder(self.recordings, plan.name, subject, self.order[0]).parent
         # The console holds the subject's folder for its whole life and hands the lock to each loop process.
         self.lock = SessionLock(self.session_dir, "hoexp console").acquire()
+        self.opened_s = time.monotonic()
         self.status: dict = {"state": "idle"}
-        self.platform_alive = False
+        self.trace: list = []
+        self.health = Health()
         self.last: dict | None = None
+        self.current: NextRun | None = None
         self.loop_proc: subprocess.Popen | None = None
         self.platform_proc: subprocess.Popen | None = None
+        self.overheads_s: list[float] = []
+        self.ended: str | None = None
+        """The operator's reason if the session was ended early."""
+        self.break_until: float | None = None
+        self._abort_reason: str | None = None
+        self._run_started = 0.0
+        events = jr.read_journal(self.session_dir)
+        self.runs_since_break = jr.runs_since_break(events)
+        self.notes = jr.notes_of(events)
+        self.details = jr.load_details(self.session_dir)
         self.zsession = open_session(endpoint)
+        live = self.zsession.liveliness()
         self._subs = [
             self.zsession.declare_subscriber(key(station, "loop", "status"), self._on_status),
-            self.zsession.liveliness().declare_subscriber(
-                key(station, "platform", "alive"), self._on_token, history=True
-            ),
+            self.zsession.declare_subscriber(key(station, "analysis", "summary"), self._on_summary),
+            self.zsession.declare_subscriber(key(station, "analysis", "error"), self._on_error),
+            live.declare_subscriber(key(station, "platform", "alive"), self._on_platform, history=True),
+            live.declare_subscriber(key(station, "analysis", "alive"), self._on_analysis, history=True),
         ]
 
-    # -- zenoh callbacks -------------------------------------------------------------------
+    # -- zenoh callbacks (zenoh's threads; each only replaces a reference) ---------------------
     def _on_status(self, sample) -> None:
         try:
-            self.status = decode_json(sample)
+            msg = check_status(decode_json(sample))
         except ValueError:
-            pass
+            msg = None
+        if msg is None:
+            self.health.dropped += 1
+            return
+        if not self.running or self.current is None or msg["run_id"] != self.current.run_id:
+            return  # a late message of a run that is over, or another station's loop
+        if msg["state"] == "running":
+            self.trace = msg["trace"]
+            self.status = {**msg, "duration_s": self.duration_s}
 
-    def _on_token(self, sample) -> None:
+    def _on_summary(self, sample) -> None:
+        self._analysis("summary", sample)
+
+    def _on_error(self, sample) -> None:
+        self._analysis("error", sample)
+
+    def _analysis(self, kind: str, sample) -> None:
+        try:
+            self.health.add_analysis(check_analysis(kind, decode_json(sample)))
+        except ValueError:
+            self.health.dropped += 1
+
+    @staticmethod
+    def _put(sample) -> bool:
         import zenoh
 
-        self.platform_alive = sample.kind == zenoh.SampleKind.PUT
+        return sample.kind == zenoh.SampleKind.PUT
+
+    def _on_platform(self, sample) -> None:
+        self.health.platform_alive = self._put(sample)
+
+    def _on_analysis(self, sample) -> None:
+        self.health.analysis_alive = self._put(sample)
+
+    @property
+    def platform_alive(self) -> bool:
+        return self.health.platform_alive
 
     # -- processes ---------------------------------------------------------------------------
     def _hoexp(self, *args) -> list[str]:
@@ -123,10 +191,15 @@ class ConsoleController:
     def progress(self):
         return session_progress(self.plan, self.subject, self.recordings, self.log, recover_killed=True)
 
-    def start_run(self, nxt: NextRun, action: str = "start") -> None:
+    def start_run(self, nxt: NextRun, action: str = "start", reason: str = "") -> None:
         if self.running:
-            raise HoexpError(f"run {self.status.get('run_id')} is still going; abort it first")
-        journal(self.session_dir, f"operator_{action}", condition=nxt.condition, run_id=nxt.run_id, why=nxt.why)
+            raise HoexpError(f"run {self.current.run_id} is still going; abort it first")
+        if self.ended is not None:
+            raise HoexpError(f"the session was ended ({self.ended or 'no reason given'}); open it again to go on")
+        extra = {"reason": check_reason(reason)} if action != "start" or reason else {}
+        journal(
+            self.session_dir, f"operator_{action}", condition=nxt.condition, run_id=nxt.run_id, why=nxt.why, **extra
+        )
         cmd = self._hoexp(
             "run",
             str(self.plan_path),
@@ -144,9 +217,11 @@ class ConsoleController:
             str(nxt.attempt),
             *self.loop_args,
         )
-        self.current = nxt
-        self.status = {"state": "starting", "run_id": nxt.run_id, "condition": nxt.condition}
+        self.current, self.trace, self._abort_reason = nxt, [], None
+        self.status = {"state": "starting", "run_id": nxt.run_id, "condition": nxt.condition, "t": 0.0}
+        self.break_until = None
         pass_fds, env = self.lock.pass_to_child()
+        self._run_started = time.monotonic()
         self.loop_proc = subprocess.Popen(
             cmd,
             stdout=subprocess.PIPE,
@@ -161,10 +236,14 @@ class ConsoleController:
     def running(self) -> bool:
         return self.loop_proc is not None and self.loop_proc.poll() is None
 
-    def abort(self) -> None:
-        if self.running:
-            journal(self.session_dir, "operator_abort", run_id=self.current.run_id)
-            self.loop_proc.send_signal(signal.SIGTERM)
+    def abort(self, reason: str = "") -> bool:
+        """Stop the running run (SIGTERM: the loop closes its file as aborted); False if none runs."""
+        if not self.running:
+            return False
+        self._abort_reason = check_reason(reason)
+        journal(self.session_dir, "operator_abort", run_id=self.current.run_id, reason=self._abort_reason)
+        self.loop_proc.send_signal(signal.SIGTERM)
+        return True
 
     def repeat_next(self) -> NextRun | None:
         """The slot of the last run again, as its next attempt."""
@@ -176,53 +255,135 @@ class ConsoleController:
         attempts = len(slot.attempts) if slot else 0
         return NextRun(self.last["condition"], kind, index, attempts + 1, "repeated by the operator")
 
-    def wait_run(self) -> dict:
-        out, err = self.loop_proc.communicate()
-        line = next((ln for ln in reversed(out.splitlines()) if ln.startswith("{")), None)
-        if line is None:
-            msg = (err.strip().splitlines() or ["no output"])[-1]
-            self.last = None
-            journal(self.session_dir, "run_failed_to_start", run_id=self.current.run_id, error=msg)
-            raise HoexpError(f"the loop process for {self.current.run_id} failed: {msg}")
-        self.last = json.loads(line)
+    def skip(self, nxt: NextRun, reason: str) -> Path:
+        """Skip the session's next run (see :func:`~hoexp.experiment.session.skip_slot`), journaled."""
+        if self.running:
+            raise HoexpError(f"run {self.current.run_id} is still going; abort it first")
+        path = skip_slot(self.plan, self.subject, self.recordings, nxt, reason)
         journal(
-            self.session_dir, "run_end", **{k: self.last[k] for k in ("run_id", "condition", "status", "rms_e_deg")}
+            self.session_dir,
+            "operator_skip",
+            condition=nxt.condition,
+            run_id=nxt.run_id,
+            kind=nxt.kind,
+            reason=check_reason(reason),
+            path=str(path),
         )
-        return self.last
+        self.runs_since_break += 1
+        return path
 
-    def run_auto(self) -> list:
-        """Run every remaining run of the session, as an operator pressing 'start next' would."""
-        journal(self.session_dir, "console_auto_start", order=self.order)
-        self.start_platform()
-        while True:
-            progress, nxt = self.progress()
-            if nxt is None:
-                break
-            self.log(f"  next: {nxt.condition} {nxt.run_id} ({nxt.why})")
-            self.start_run(nxt)
-            try:
-                res = self.wait_run()
-            except HoexpError as exc:  # the loop process died (killed, crashed): its file is recovered next
-                self.log(f"  ! {exc}")
-                if nxt.attempt >= 3:
-                    raise
-                continue
-            self.log(
-                f"  {res['condition']} {res['run_id']:<16} RMS e = {res['rms_e_deg']:6.3f} deg  [{res['status']}]"
-                + (f" {res['reason']}" if res.get("reason") else "")
+    def end_session(self, reason: str) -> None:
+        """End the session early (the files stay; opening the console again resumes it)."""
+        self.abort(reason)
+        self.ended = check_reason(reason)
+        progress, nxt = self.progress()
+        journal(
+            self.session_dir,
+            "operator_end_session",
+            reason=self.ended,
+            next_run=None if nxt is None else f"{nxt.condition} {nxt.run_id}",
+            runs_done=est.runs_done(progress),
+        )
+
+    def wait_run(self) -> dict:
+        """Wait for the loop process; its result (an abort during its start-up is an abort too)."""
+        out, err = self.loop_proc.communicate()
+        wall_s = time.monotonic() - self._run_started
+        line = next((ln for ln in reversed(out.splitlines()) if ln.startswith("{")), None)
+        nxt, aborted = self.current, self._abort_reason
+        if line is None and aborted is None:
+            msg = (err.strip().splitlines() or ["no output"])[-1]
+            self.last, self.status = None, {"state": "idle"}
+            journal(self.session_dir, "run_failed_to_start", run_id=nxt.run_id, error=msg)
+            raise HoexpError(f"the loop process for {nxt.run_id} failed: {msg}")
+        if line is None:  # SIGTERM before the run began: nothing recorded
+            res = dict(run_id=nxt.run_id, condition=nxt.condition, run_kind=nxt.kind, status="aborted")
+            res.update(rms_e_deg=math.nan, reason="before the run began")
+        else:
+            res = json.loads(line)
+            if res.get("status") == "completed" and math.isfinite(self.speed):
+                self.overheads_s.append(wall_s - self.duration_s / self.speed)
+        if aborted is not None and res["status"] == "aborted":
+            res["reason"] = f"aborted by the operator ({res.get('reason') or 'interrupted'})" + (
+                f": {aborted}" if aborted else ""
             )
-            if res["status"] != "completed" and nxt.attempt >= 3:
-                raise HoexpError(f"{nxt.run_id}: three attempts failed (last: {res['reason']})")
-        journal(self.session_dir, "console_auto_end")
-        return progress
+        self.last, self.status = res, {"state": "idle", "last": res}
+        self.runs_since_break += 1
+        journal(self.session_dir, "run_end", **{k: res.get(k) for k in ("run_id", "condition", "status", "rms_e_deg")})
+        return res
+
+    # -- breaks, notes, details --------------------------------------------------------------
+    @property
+    def break_due(self) -> bool:
+        return self.break_until is None and jr.break_due(self.runs_since_break, self.plan.session.break_every_runs)
+
+    def break_left_s(self) -> float | None:
+        """Wall time left of the running break, s (None: no break)."""
+        return None if self.break_until is None else max(0.0, self.break_until - time.monotonic())
+
+    def start_break(self, break_s: float | None = None) -> None:
+        if self.running:
+            raise HoexpError(f"run {self.current.run_id} is still going; a break starts between runs")
+        break_s = self.plan.session.break_s if break_s is None else break_s
+        if not 0 < break_s <= 3600:
+            raise HoexpError(f"break of {break_s} s is not allowed (0-3600 s)")
+        journal(self.session_dir, "break_start", break_s=break_s, runs_since_break=self.runs_since_break)
+        self.break_until, self.runs_since_break = time.monotonic() + break_s, 0
+
+    def end_break(self) -> None:
+        """End the break (early if its time is not over), journaled."""
+        if self.break_until is None:
+            return
+        left = self.break_left_s()
+        journal(self.session_dir, "break_end", early=left > 0, left_s=round(left, 1))
+        self.break_until = None
+
+    def add_note(self, text: str) -> None:
+        text = jr.check_note(text)
+        journal(self.session_dir, "operator_note", text=text)
+        self.notes.append((time.strftime("%Y-%m-%dT%H:%M:%S%z"), text))
+
+    def save_details(self, fields: dict, notes: str = "") -> Path:
+        details = jr.check_details(fields, notes)
+        path = jr.save_details(self.session_dir, self.subject, details)
+        journal(self.session_dir, "subject_details", path=str(path), fields=sorted(details["fields"]))
+        self.details = details
+        return path
+
+    # -- what the panels show -----------------------------------------------------------------
+    def estimate(self, progress) -> est.SessionEstimate:
+        return est.estimate(
+            progress,
+            self.plan,
+            speed=self.speed,
+            elapsed_s=time.monotonic() - self.opened_s,
+            overheads_s=self.overheads_s,
+            runs_since_break=self.runs_since_break,
+        )
+
+    def run_text(self) -> str:
+        return views.run_text(self)
+
+    def health_text(self) -> str:
+        return views.health_text(self)
+
+    def break_text(self) -> str:
+        return views.break_text(self)
+
+    # -- unattended --------------------------------------------------------------------------
+    def run_auto(self) -> list:
+        """Run every remaining run of the session, as an operator pressing 'start next' would
+        (breaks are journaled as due but not waited for: the simulated pilot needs none)."""
+        return run_auto(self)
 
     def close(self) -> None:
-        self.abort()
+        self.abort("the console was closed")
         if self.loop_proc is not None:
             try:
                 self.loop_proc.wait(timeout=10)
             except subprocess.TimeoutExpired:
                 self.loop_proc.kill()
+        self.end_break()
         if self.platform_proc is not None and self.platform_proc.poll() is None:
             self.platform_proc.terminate()
             try:

@@ -154,6 +154,73 @@ class ConditionProgress:
     measurement_rms: list[float]
     training_done: bool
     decision: str
+    skipped: list[str] = field(default_factory=list)
+    """Slots the operator skipped (``measurement-02``; ``training-03``: the remaining training)."""
+
+
+SKIP_SUFFIX = ".skipped.json"
+"""A skipped slot is a file ``<condition>/<slot>.skipped.json`` (e.g. ``measurement-02.skipped.json``)."""
+MAX_REASON_CHARS = 500
+"""Longest operator reason kept (abort, repeat, skip, end of session)."""
+
+
+def skipped_slots(folder: Path) -> dict[tuple[str, int], str]:
+    """The skipped slots of a condition folder and the operator's reasons."""
+    out: dict[tuple[str, int], str] = {}
+    if not folder.is_dir():
+        return out
+    for path in folder.glob(f"*{SKIP_SUFFIX}"):
+        parsed = parse_run_id(path.name[: -len(SKIP_SUFFIX)])
+        if parsed is None or parsed[2] != 1:
+            continue
+        try:
+            reason = json.loads(path.read_text(encoding="utf-8")[:4096]).get("reason", "")
+        except (OSError, ValueError, AttributeError):
+            reason = "(unreadable skip note)"
+        out[(parsed[0], parsed[1])] = str(reason)[:MAX_REASON_CHARS]
+    return out
+
+
+def skip_slot(plan: Plan, subject: str, recordings: Path, nxt: NextRun, reason: str) -> Path:
+    """Record that the operator skipped the slot of `nxt` (the run `session_progress` chose).
+
+    A measurement slot is skipped on its own (the session goes on with the next one and the
+    condition's measurement is short by one); skipping a training slot ends the condition's
+    training (allowed once ``training.min_runs`` training runs are completed). Writes
+    ``<slot>.skipped.json`` atomically beside the runs; returns its path.
+    """
+    reason = check_reason(reason)
+    progress, current = session_progress(plan, subject, recordings)
+    if current is None or (current.condition, current.kind, current.index) != (nxt.condition, nxt.kind, nxt.index):
+        raise HoexpError(
+            f"{nxt.condition} {nxt.run_id} is not the session's next run; only the next run can be skipped"
+        )
+    if nxt.kind == "training":
+        done = next(p for p in progress if p.condition == nxt.condition).training_rms
+        if len(done) < plan.training.min_runs:
+            raise HoexpError(
+                f"skipping the training of {nxt.condition} needs at least training.min_runs = "
+                f"{plan.training.min_runs} completed training run(s) (done: {len(done)})"
+            )
+    folder = run_folder(recordings, plan.name, subject, nxt.condition)
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / f"{run_id(nxt.kind, nxt.index, 1)}{SKIP_SUFFIX}"
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(
+        json.dumps({"reason": reason, "time": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "kind": nxt.kind}), encoding="utf-8"
+    )
+    os.replace(tmp, path)
+    return path
+
+
+def check_reason(reason) -> str:
+    """An operator's reason, stripped; HoexpError if it is not text or longer than :data:`MAX_REASON_CHARS`."""
+    if not isinstance(reason, str):
+        raise HoexpError(f"a reason is text, got {type(reason).__name__}")
+    reason = " ".join(reason.split())
+    if len(reason) > MAX_REASON_CHARS:
+        raise HoexpError(f"reason of {len(reason)} characters is too long (at most {MAX_REASON_CHARS})")
+    return reason
 
 
 def session_progress(
@@ -163,27 +230,43 @@ def session_progress(
 
     Everything is decided from the files: a session can be resumed, driven run by run by the
     operator console, or run straight through, with the same result. `recover_killed`: see
-    :func:`scan_condition`.
+    :func:`scan_condition`. Slots the operator skipped (:func:`skip_slot`) count as done
+    without an RMS error: a skipped training slot ends that condition's training.
     """
     rule = plan.training
     progress, nxt = [], None
     for condition in plan.condition_order(subject):
-        slots = scan_condition(run_folder(recordings, plan.name, subject, condition), log, recover_killed)
+        folder = run_folder(recordings, plan.name, subject, condition)
+        slots = scan_condition(folder, log, recover_killed)
+        skips = skipped_slots(folder)
+        skipped: list[str] = []
         rms: list[float] = []
         done, why = (True, "no training in this plan") if rule.max_runs == 0 else training_done(rms, rule)
         while not done:
             slot = slots.get(("training", len(rms) + 1))
             if slot is None or slot.result is None:
+                if ("training", len(rms) + 1) in skips:
+                    skipped.append(run_id("training", len(rms) + 1, 1))
+                    done = True
+                    why = (
+                        f"training skipped by the operator after {len(rms)} run(s): {skips[('training', len(rms) + 1)]}"
+                    )
                 break
             rms.append(slot.result.rms_e_deg)
             done, why = training_done(rms, rule)
-        meas = []
+        meas, missing = [], None
         for index in range(1, rule.measurement_runs + 1):
             slot = slots.get(("measurement", index))
-            if not done or slot is None or slot.result is None:
+            if not done:
                 break
-            meas.append(slot.result.rms_e_deg)
-        progress.append(ConditionProgress(condition, rms, meas, done, why))
+            if slot is not None and slot.result is not None:
+                meas.append(slot.result.rms_e_deg)
+            elif ("measurement", index) in skips:
+                skipped.append(run_id("measurement", index, 1))
+            else:
+                missing = index
+                break
+        progress.append(ConditionProgress(condition, rms, meas, done, why, skipped))
         if nxt is None:
             if not done:
                 slot = slots.get(("training", len(rms) + 1))
@@ -194,14 +277,14 @@ def session_progress(
                     len(slot.attempts) + 1 if slot else 1,
                     f"training run {len(rms) + 1} (at most {rule.max_runs}): {why}",
                 )
-            elif len(meas) < rule.measurement_runs:
-                slot = slots.get(("measurement", len(meas) + 1))
+            elif missing is not None:
+                slot = slots.get(("measurement", missing))
                 nxt = NextRun(
                     condition,
                     "measurement",
-                    len(meas) + 1,
+                    missing,
                     len(slot.attempts) + 1 if slot else 1,
-                    f"measurement run {len(meas) + 1} of {rule.measurement_runs} (training: {why})",
+                    f"measurement run {missing} of {rule.measurement_runs} (training: {why})",
                 )
     return progress, nxt
 
@@ -390,5 +473,6 @@ class Session:
             folder = run_folder(self.recordings, self.plan.name, self.subject, p.condition)
             lines.append(
                 f"{p.condition:<10}{len(p.training_rms):>9}{last:>16}{len(p.measurement_rms):>13}{mean:>12}  {folder}"
+                + (f"  (skipped: {', '.join(p.skipped)})" if p.skipped else "")
             )
         return "\n".join(lines)

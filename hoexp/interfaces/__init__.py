@@ -128,7 +128,8 @@ INTERFACES: dict[str, Interface] = {
             _JSON,
             "hoexp.LoopStatus/1",
             "5 Hz during a run (every 20th tick); once when it ends",
-            "running: run_id, condition, k, t s, in_window, max_lateness_ms, platform_alive; idle: last",
+            "running: run_id, condition, k, t s, in_window, max_lateness_ms, overruns, platform_alive, "
+            "e_trace_deg (e deg, last 5 s at 10 Hz), e_trace_dt_s; idle: last",
         ),
         Interface(
             "recording/closed",
@@ -156,6 +157,15 @@ INTERFACES: dict[str, Interface] = {
             "hoexp.AnalysisError/1",
             "per announcement or file the service could not analyse",
             "path, error",
+        ),
+        Interface(
+            "analysis/alive",
+            "analysis",
+            "token",
+            "",
+            "",
+            "declared while the analysis service runs",
+            "a liveliness token, no payload",
         ),
     )
 }

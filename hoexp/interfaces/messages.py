@@ -72,6 +72,16 @@ class LoopStatusRunning(_Message):
     platform_alive: bool | None = Field(
         description="the platform's liveliness token is present; null without zenoh platform"
     )
+    overruns: int | None = Field(
+        default=None, ge=0, description="ticks so far that started more than one tick period late"
+    )
+    e_trace_deg: list[float | None] | None = Field(
+        default=None,
+        max_length=64,
+        description="tracking error e, deg, of the last seconds (at most 64 values, oldest first, every "
+        "e_trace_dt_s; null where not finite), for the console's live trace",
+    )
+    e_trace_dt_s: float | None = Field(default=None, gt=0, description="time between e_trace_deg values, s")
 
 
 class LoopStatusIdle(_Message):

@@ -203,6 +203,18 @@ class Training(_Strict):
         return self
 
 
+class SessionBreaks(_Strict):
+    """Breaks in a subject's session (the operator console counts them down and journals them).
+
+    Absent from a plan: a break of 5 minutes after every 6 runs (about 10 minutes of tracking
+    at the paper's 90 s runs). ``break_every_runs = 0`` means no scheduled breaks."""
+
+    break_every_runs: Annotated[int, Field(ge=0, le=1000, strict=True)] = 6
+    """Completed or ended runs between breaks; 0: none scheduled."""
+    break_s: Annotated[float, Field(gt=0, le=3600, allow_inf_nan=False)] = 300.0
+    """Length of a break, s (at most an hour)."""
+
+
 class PilotParameters(_Strict):
     """McRuer precision-model parameters of one condition (paper Eqs. 12-14, Table 4)."""
 
@@ -320,6 +332,7 @@ class Plan(_Strict):
     platform: Platform = Platform()
     design: Design
     training: Training = Training()
+    session: SessionBreaks = SessionBreaks()
     simulated_pilot: SimulatedPilot | None = None
     analysis: Analysis = Analysis()
     display: DisplaySettings = DisplaySettings()

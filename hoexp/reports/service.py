@@ -5,6 +5,7 @@ closed run there), identifies completed measurement runs, publishes a summary on
 ``hoexp/<station>/analysis/summary`` and writes the same files as ``hoexp analyze`` (a JSON
 per run, ``runs.csv`` and the figures, from all runs analysed so far). A corrupt or
 truncated file gets an event on ``hoexp/<station>/analysis/error`` and the service carries on.
+It holds the liveliness token ``hoexp/<station>/analysis/alive`` while it runs.
 
 Trust: an announcement is untrusted input. It must be a JSON object of at most 64 KiB whose
 ``path`` names a regular ``.mcap`` file inside the recordings root (``..``, absolute paths
@@ -108,6 +109,8 @@ class AnalysisService:
         self.done = 0
         self._stop = threading.Event()
         self._sub = session.declare_subscriber(key(station, "recording", "closed"), self._on_closed)
+        # the console shows whether the service runs (hoexp/<station>/analysis/alive)
+        self._token = session.liveliness().declare_token(key(station, "analysis", "alive"))
         self._catch_up = catch_up
         self._worker = threading.Thread(target=self._work, name="analysis", daemon=True)
         self._worker.start()
@@ -230,3 +233,4 @@ class AnalysisService:
         self._stop.set()
         self._worker.join(timeout=5)
         self._sub.undeclare()
+        self._token.undeclare()

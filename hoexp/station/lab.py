@@ -12,7 +12,8 @@ loop        ``hoexp run``, ``hoexp session``,           ``motion/setpoint``, ``l
             ``hoexp console`` (the session runner)      ``recording/closed``
 platform    ``hoexp platform`` or a lab's own bridge    ``platform/state``, ``platform/rejected``,
                                                         the liveliness token ``platform/alive``
-analysis    ``hoexp analysis-service``                  ``analysis/summary``, ``analysis/error``
+analysis    ``hoexp analysis-service``                  ``analysis/summary``, ``analysis/error``,
+                                                        the liveliness token ``analysis/alive``
 viewer      dashboards, replay, a colleague's laptop    nothing (reads every station key)
 ==========  ==========================================  =============================================
 

@@ -11,6 +11,7 @@ Exit status: 0 completed, 3 invalid, 130 aborted (SIGINT or SIGTERM end the run 
 
 from __future__ import annotations
 
+import math
 import signal
 import time
 from dataclasses import dataclass
@@ -67,23 +68,40 @@ def make_source(plan: Plan, condition: str, opts: StationOptions, seed_f_n: floa
     )
 
 
+TRACE_EVERY = 10
+"""Ticks between the values of the status's e trace (10 Hz at 100 Hz)."""
+TRACE_LEN = 50
+"""Values in the status's e trace (5 s at 10 Hz; the message allows at most 64)."""
+
+
 class StatusPublisher:
     """on_tick hook: every `every` ticks publish a small JSON status (off the critical path
-    as far as possible: a put of ~200 bytes, five times a second)."""
+    as far as possible: a put of ~600 bytes, five times a second). The status carries the
+    last :data:`TRACE_LEN` values of e (deg, every :data:`TRACE_EVERY` ticks) for the console's
+    live trace, and the overruns so far (ticks that started more than a tick period late)."""
 
-    def __init__(self, zsession, station: str, run_id: str, condition: str, link=None, every: int = 20):
+    def __init__(
+        self, zsession, station: str, run_id: str, condition: str, link=None, every: int = 20, dt_s: float = 0.01
+    ):
+        from collections import deque
+
         from hoexp.station.transport import declare_publisher, json_bytes, key
 
         self.pub = declare_publisher(zsession, key(station, "loop", "status")) if zsession else None
         self._json = json_bytes
-        self.run_id, self.condition, self.link, self.every = run_id, condition, link, every
+        self.run_id, self.condition, self.link, self.every, self.dt_s = run_id, condition, link, every, dt_s
         self.max_late = 0.0
         self.overruns = 0
+        self.trace: deque = deque(maxlen=TRACE_LEN)
         self.display = None
         self.live = None
 
     def __call__(self, s) -> None:
         self.max_late = max(self.max_late, s.tick_lateness)
+        if s.tick_lateness > self.dt_s:
+            self.overruns += 1
+        if s.k % TRACE_EVERY == 0:
+            self.trace.append(round(float(s.e), 4))
         if self.live is not None:
             self.live(s)
         if self.display is not None:
@@ -101,7 +119,10 @@ class StatusPublisher:
                     t=s.t,
                     in_window=s.in_window,
                     max_lateness_ms=self.max_late * 1e3,
+                    overruns=self.overruns,
                     platform_alive=alive,
+                    e_trace_deg=[v if math.isfinite(v) else None for v in self.trace],
+                    e_trace_dt_s=TRACE_EVERY * self.dt_s,
                 )
             )
         )
@@ -176,7 +197,7 @@ def _run_one(plan, text, sha, subject, nxt, recordings, opts, zsession, log, mak
         extra={"pilot": opts.pilot, "f_n": f_n, "platform": opts.platform, "station": opts.station},
     )
     path = run_folder(recordings, plan.name, subject, nxt.condition) / f"{spec.run_id}.mcap"
-    status = StatusPublisher(zsession, opts.station, spec.run_id, nxt.condition, link)
+    status = StatusPublisher(zsession, opts.station, spec.run_id, nxt.condition, link, dt_s=plan.timing.dt_s)
     if make_live is not None:
         status.live = make_live(spec)
     render = None

@@ -75,7 +75,9 @@ def test_tui_starts_and_records_a_run_by_key(tmp_path):
             await pilot.pause(0.5)
             assert app.ctl.last["status"] == "completed"
             assert app.next_run.run_id == "measurement-01"
-            await pilot.press("r")  # repeat the last run as its second attempt
+            await pilot.press("r")  # repeat the last run as its second attempt (Enter: no reason)
+            await pilot.pause()
+            await pilot.press("enter")
             deadline = time.monotonic() + 60
             while (app.ctl.running or app.ctl.last["run_id"] != "training-01-a2") and time.monotonic() < deadline:
                 await pilot.pause(0.2)

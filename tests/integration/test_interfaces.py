@@ -444,7 +444,7 @@ def test_messages_of_a_real_station_match_the_shipped_schemas(short_plan, tmp_pa
             continue
         seen.setdefault(k, []).append(check_message(k, enc, payload))
     assert ours["motion/setpoint"] == 2
-    assert set(seen) == set(INTERFACES) - {"platform/alive"}, set(seen)
+    assert set(seen) == set(INTERFACES) - {"platform/alive", "analysis/alive"}, set(seen)
     assert len(seen["motion/setpoint"]) >= 350 and len(seen["platform/state"]) >= 350  # 100 Hz over 3.56 s
     statuses = [m["state"] for m in seen["loop/status"]]
     assert statuses.count("running") >= 15 and statuses[-1] == "idle"
