@@ -88,7 +88,29 @@ def _opts(args):
     )
 
 
+def _terminated(signum, frame):
+    raise KeyboardInterrupt
+
+
 def cmd_run(args) -> int:
+    import signal
+
+    # The console's abort (SIGTERM) may come while this process starts: from here on it ends the
+    # process with an 'aborted' result line like an abort during the run (run_one handles that one).
+    signal.signal(signal.SIGTERM, _terminated)
+    try:
+        return _cmd_run(args)
+    except KeyboardInterrupt:
+        from hoexp.experiment.run import run_id
+
+        out = dict(run_id=run_id(args.kind, args.index, args.attempt), condition=args.condition, run_kind=args.kind)
+        out.update(subject=args.subject, status="aborted", reason="interrupted before the run began")
+        out.update(rms_e_deg=float("nan"))
+        print(json.dumps(out), flush=True)
+        return 130
+
+
+def _cmd_run(args) -> int:
     from hoexp.experiment.headless import load_plan_arg
     from hoexp.experiment.session import NextRun
     from hoexp.station.loop import EXIT_STATUS, run_one

@@ -309,7 +309,12 @@ class ConsoleController:
             )
         self.last, self.status = res, {"state": "idle", "last": res}
         self.runs_since_break += 1
-        journal(self.session_dir, "run_end", **{k: res.get(k) for k in ("run_id", "condition", "status", "rms_e_deg")})
+        journal(
+            self.session_dir,
+            "run_end",
+            **{k: res.get(k) for k in ("run_id", "condition", "status", "rms_e_deg", "reason")},
+            exit_status=self.loop_proc.returncode,
+        )
         return res
 
     # -- breaks, notes, details --------------------------------------------------------------
@@ -377,6 +382,9 @@ class ConsoleController:
         return run_auto(self)
 
     def close(self) -> None:
+        """Abort a running run, stop the platform stand-in, leave zenoh, give up the lock (once)."""
+        if self.zsession is None:
+            return
         self.abort("the console was closed")
         if self.loop_proc is not None:
             try:
@@ -396,4 +404,5 @@ class ConsoleController:
             except Exception:
                 pass
         self.zsession.close()
+        self.zsession = None
         self.lock.release()
