@@ -27,7 +27,7 @@ from hoexp.console import views
 from hoexp.console.auto import run_auto
 from hoexp.console.live import Health, check_analysis, check_status
 from hoexp.errors import HoexpError
-from hoexp.experiment.run import parse_run_id
+from hoexp.experiment.run import parse_run_id, run_id
 from hoexp.experiment.session import NextRun, check_reason, journal, scan_condition, session_progress, skip_slot
 from hoexp.plan import Plan
 from hoexp.plan.names import check_name
@@ -264,7 +264,7 @@ class ConsoleController:
             self.session_dir,
             "operator_skip",
             condition=nxt.condition,
-            run_id=nxt.run_id,
+            run_id=run_id(nxt.kind, nxt.index, 1),
             kind=nxt.kind,
             reason=check_reason(reason),
             path=str(path),
@@ -304,9 +304,9 @@ class ConsoleController:
             if res.get("status") == "completed" and math.isfinite(self.speed):
                 self.overheads_s.append(wall_s - self.duration_s / self.speed)
         if aborted is not None and res["status"] == "aborted":
-            res["reason"] = f"aborted by the operator ({res.get('reason') or 'interrupted'})" + (
-                f": {aborted}" if aborted else ""
-            )
+            before = line is None or "before the run began" in (res.get("reason") or "")
+            res["reason"] = "aborted by the operator" + (" before the run began" if before else "")
+            res["reason"] += f": {aborted}" if aborted else ""
         self.last, self.status = res, {"state": "idle", "last": res}
         self.runs_since_break += 1
         journal(

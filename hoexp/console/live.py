@@ -78,7 +78,7 @@ def check_analysis(kind: str, msg) -> dict | None:
     vaf = None
     if isinstance(selected, list) and selected and isinstance(selected[-1], dict):
         vaf = _num(selected[-1].get("VAF"))
-    text = f"critical c = {c if isinstance(c, str) or c is None else f'{c:g}'}" + (
+    text = f"critical c = {c if isinstance(c, str) or c is None else f'{c:.3g}'}" + (
         f", VAF {vaf:.1f} %" if vaf is not None else ""
     )
     return {"kind": "summary", "run": f"{cond or '?'} {run_id}", "text": text}

@@ -15,6 +15,7 @@ notes; the analysis service's last result per run; and the log.
 from __future__ import annotations
 
 import threading
+from collections import deque
 from pathlib import Path
 
 from rich.markup import escape
@@ -28,17 +29,14 @@ from hoexp.console.controller import ConsoleController
 from hoexp.console.screens import DetailsScreen, LineScreen
 from hoexp.errors import HoexpError
 
-TRACE_SCALE_DEG = 5.0
-"""The trace's full scale, deg (values beyond it are drawn at the edge)."""
-
 
 class ConsoleApp(App):
     """Run one subject's session run by run."""
 
     CSS = """
     #main { height: auto; }
-    #left { width: 2fr; height: auto; }
-    #right { width: 1fr; height: auto; }
+    #left { width: 1fr; height: auto; }
+    #right { width: 60; height: auto; }
     .panel { border: round $accent; height: auto; padding: 0 1; }
     #break.due { border: round $warning; color: $warning; }
     #log { height: 1fr; min-height: 6; border: round $primary; }
@@ -76,6 +74,8 @@ class ConsoleApp(App):
         self.ctl: ConsoleController | None = None
         self.next_run = None
         self.progress_rows: list = []
+        self.messages: deque = deque(maxlen=500)
+        """What the log shows (with markup), the latest last."""
         self.title = f"hoexp console - {plan.name}"
 
     def compose(self) -> ComposeResult:
@@ -109,6 +109,7 @@ class ConsoleApp(App):
             self._open(self.plan.design.subjects[event.option_index])
 
     def _say(self, text: str) -> None:
+        self.messages.append(text)
         self.query_one("#log", RichLog).write(text)
 
     def _log_any_thread(self, text: str) -> None:
@@ -186,8 +187,8 @@ class ConsoleApp(App):
         finite = [v for v in trace if v is not None]
         span = f"{len(trace) * (ctl.status.get('trace_dt_s') or 0.1):.0f} s" if trace else "-"
         self.query_one("#trace", Static).update(
-            f"e, last {span} (full scale ±{TRACE_SCALE_DEG:g} deg)\n"
-            + (est.sparkline(trace, 50, TRACE_SCALE_DEG) if trace else "(no run yet)")
+            f"e, last {span} (full scale ±{self.plan.display.full_scale_deg:g} deg)\n"
+            + (est.sparkline(trace, 50, self.plan.display.full_scale_deg) if trace else "(no run yet)")
             + (f"\nnow {finite[-1]:+.2f} deg, |e| max {max(abs(v) for v in finite):.2f} deg" if finite else "")
         )
         self.query_one("#health", Static).update(ctl.health_text().replace(" | ", "\n"))
@@ -257,7 +258,8 @@ class ConsoleApp(App):
     def action_skip(self) -> None:
         if self.ctl is not None and not self.ctl.running and (nxt := self.next_run) is not None:
             what = "the remaining training of" if nxt.kind == "training" else "the run"
-            self._ask(f"skip {what} {nxt.condition} {nxt.run_id}: why?", lambda r: self._skip(nxt, r))
+            slot = nxt.run_id.split("-a")[0]
+            self._ask(f"skip {what} {nxt.condition} {slot}: why?", lambda r: self._skip(nxt, r))
 
     def _skip(self, nxt, reason: str) -> None:
         try:
@@ -265,7 +267,8 @@ class ConsoleApp(App):
         except HoexpError as exc:
             self._say(f"[red]{escape(str(exc))}[/]")
             return
-        self._say(f"[yellow]skipped[/] {nxt.condition} {nxt.run_id} ({escape(reason) or 'no reason given'})")
+        slot = nxt.run_id.split("-a")[0]
+        self._say(f"[yellow]skipped[/] {nxt.condition} {slot} ({escape(reason) or 'no reason given'})")
         self._refresh_table()
 
     def action_end_session(self) -> None:
