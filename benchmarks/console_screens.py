@@ -72,8 +72,11 @@ async def _type(pilot, text: str) -> None:
         await pilot.press("space" if ch == " " else ch)
 
 
-def drive(out: Path, *, speed: float = 2.0, analysis: bool = True, log=print) -> dict:
-    """Run a whole demo session through the UI, saving a screenshot per state; returns what was seen."""
+def drive(out: Path, *, recordings: Path | None = None, speed: float = 2.0, analysis: bool = True, log=print) -> dict:
+    """Run a whole demo session through the UI, saving a screenshot per state; returns what was seen.
+
+    The session is recorded under `recordings` (default ``OUT/recordings``), which must not hold
+    the demo's session already (it would resume it instead of showing every state)."""
     from hoexp.console.tui import ConsoleApp
     from hoexp.plan import load_plan
 
@@ -81,7 +84,9 @@ def drive(out: Path, *, speed: float = 2.0, analysis: bool = True, log=print) ->
     out.mkdir(parents=True, exist_ok=True)
     plan_path = demo_plan(out)
     plan = load_plan(plan_path)
-    recordings = out / "recordings"
+    recordings = Path(recordings or out / "recordings")
+    if (recordings / plan.name).exists():
+        raise SystemExit(f"{recordings / plan.name} exists already: remove it or give another folder")
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     service = None
     if analysis:

@@ -29,10 +29,10 @@ def _journal(session_dir: Path) -> list[dict]:
 @pytest.mark.slow
 def test_a_session_through_the_ui_in_every_state(tmp_path):
     out = Path(os.environ.get("HOEXP_CONSOLE_SCREENS") or tmp_path / "screens")
-    seen = console_screens.drive(out, speed=2.0, log=lambda m: None)
+    seen = console_screens.drive(out, recordings=tmp_path / "recordings", speed=2.0, log=lambda m: None)
     for name in console_screens.STATES:
         svg = (out / f"{name}.svg").read_text()
-        assert svg.startswith("<svg") and "hoexp console" in svg, name
+        assert svg.startswith("<svg") and "hoexp&#160;console" in svg, name
     assert "subject&#160;1" in (out / "01-subject-choice.svg").read_text()
     assert seen["details"]["fields"] == {
         "age": "34",
