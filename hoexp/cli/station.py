@@ -88,7 +88,12 @@ def _opts(args):
     )
 
 
+_TERMINATED = []
+"""Non-empty once SIGTERM came (before the loop module is imported)."""
+
+
 def _terminated(signum, frame):
+    _TERMINATED.append(signum)
     raise KeyboardInterrupt
 
 
@@ -111,10 +116,17 @@ def cmd_run(args) -> int:
 
 
 def _cmd_run(args) -> int:
+    import signal
+
     from hoexp.experiment.headless import load_plan_arg
     from hoexp.experiment.session import NextRun
+    from hoexp.station import loop
     from hoexp.station.loop import EXIT_STATUS, run_one
     from hoexp.station.transport import open_session
+
+    if _TERMINATED:  # a SIGTERM during the imports that a library swallowed
+        raise KeyboardInterrupt
+    signal.signal(signal.SIGTERM, loop._interrupt)  # sets loop.ABORTED, checked before the first tick
 
     path, plan, text, sha = load_plan_arg(args.plan)
     if args.condition not in plan.conditions:

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 import signal
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -129,7 +130,13 @@ class StatusPublisher:
         self.max_late = 0.0
 
 
+ABORTED = threading.Event()
+"""Set by the loop process's SIGTERM handler: an interrupt that a library swallowed while the
+process started still aborts the run before its first tick."""
+
+
 def _interrupt(signum, frame):
+    ABORTED.set()
     raise KeyboardInterrupt
 
 
@@ -215,6 +222,8 @@ def _run_one(plan, text, sha, subject, nxt, recordings, opts, zsession, log, mak
     previous = signal.signal(signal.SIGTERM, _interrupt)
     result = None
     try:
+        if ABORTED.is_set():  # asked to stop while starting (the interrupt itself may have been swallowed)
+            raise KeyboardInterrupt
         result = execute_run(spec, path, source, platform, clock=clock, on_tick=status)
     except KeyboardInterrupt:
         result = None
