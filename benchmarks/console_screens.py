@@ -147,7 +147,7 @@ def drive(out: Path, *, recordings: Path | None = None, speed: float = 2.0, anal
             await pilot.press("s")  # C0 measurement-01, aborted while its process starts
             await pilot.press("a")
             await pilot.pause()
-            await _type(pilot, "subject sneezed")
+            app.screen.query_one("#line").value = "subject sneezed"  # typed at once: the process is still starting
             await pilot.press("enter")
             await until(pilot, lambda: not app.ctl.running, 30, "the aborted run's end")
             await pilot.pause(0.5)

@@ -303,6 +303,8 @@ class ConsoleController:
             res = json.loads(line)
             if res.get("status") == "completed" and math.isfinite(self.speed):
                 self.overheads_s.append(wall_s - self.duration_s / self.speed)
+        if aborted is not None and res["status"] != "aborted":
+            self.log(f"{nxt.run_id} had ended ({res['status']}) before the abort took effect; its result stands")
         if aborted is not None and res["status"] == "aborted":
             before = line is None or "before the run began" in (res.get("reason") or "")
             res["reason"] = "aborted by the operator" + (" before the run began" if before else "")

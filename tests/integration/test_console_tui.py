@@ -42,7 +42,9 @@ def test_a_session_through_the_ui_in_every_state(tmp_path):
     }
     assert seen["running"]["state"] == "running" and seen["running"]["max_lateness_ms"] is not None
     assert seen["after_run"]["status"] == "completed" and seen["after_run"]["run_id"] == "training-01"
-    assert seen["abort"]["status"] == "aborted" and "subject sneezed" in seen["abort"]["reason"]
+    assert seen["abort"]["status"] == "aborted" and seen["abort"]["reason"] == (
+        "aborted by the operator before the run began: subject sneezed"
+    )
     assert seen["abort_status"].startswith("idle | last C0 measurement-01")  # not stuck at 'starting'
     assert seen["break_due"] and seen["break"].startswith("BREAK 0:0")
     assert seen["skip_next"] == "measurement-02"
