@@ -240,6 +240,7 @@ def test_json_schemas_use_only_what_the_check_below_understands():
 KNOWN_KEYWORDS = {
     "$schema", "$id", "$defs", "$ref", "title", "description", "default", "type", "properties", "required",
     "additionalProperties", "items", "anyOf", "oneOf", "discriminator", "const", "enum", "minimum",
+    "exclusiveMinimum", "maxItems",
 }  # fmt: skip
 _TYPES = {
     "string": lambda v: isinstance(v, str),
@@ -283,6 +284,10 @@ def schema_errors(value, schema, root=None, at="$") -> list[str]:
         errors.append(f"{at}: {value!r} not in {schema['enum']}")
     if "minimum" in schema and _TYPES["number"](value) and value < schema["minimum"]:
         errors.append(f"{at}: {value!r} < {schema['minimum']}")
+    if "exclusiveMinimum" in schema and _TYPES["number"](value) and value <= schema["exclusiveMinimum"]:
+        errors.append(f"{at}: {value!r} <= {schema['exclusiveMinimum']}")
+    if "maxItems" in schema and isinstance(value, list) and len(value) > schema["maxItems"]:
+        errors.append(f"{at}: {len(value)} items > {schema['maxItems']}")
     if isinstance(value, dict):
         props = schema.get("properties", {})
         errors += [f"{at}: missing {k!r}" for k in schema.get("required", []) if k not in value]
@@ -334,6 +339,10 @@ def test_the_schema_check_catches_what_it_should():
     assert schema_errors({**running, "k": -1}, schema) and schema_errors({**running, "t": "0"}, schema)
     assert schema_errors({**running, "state": "flying"}, schema) and schema_errors({"state": "idle"}, schema)
     assert _undeclared({**running, "extra": 1}, schema) == ["$.extra"]
+    traced = {**running, "overruns": 0, "e_trace_deg": [0.5, None] * 25, "e_trace_dt_s": 0.1}
+    assert schema_errors(traced, schema) == [] and _undeclared(traced, schema) == []
+    assert schema_errors({**traced, "e_trace_deg": [0.0] * 65}, schema)  # the trace is bounded
+    assert schema_errors({**traced, "e_trace_dt_s": 0.0}, schema) and schema_errors({**traced, "overruns": -1}, schema)
 
 
 def check_message(key: str, encoding: str, payload: bytes) -> dict:
