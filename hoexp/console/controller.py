@@ -36,16 +36,6 @@ from hoexp.recording.paths import run_folder
 from hoexp.station.transport import decode_json, key, open_session
 
 
-def loop_speed(loop_args) -> float:
-    """Real-time factor of the loop processes from their arguments (``inf`` for the fast clock)."""
-    args = list(loop_args)
-    if "--clock" in args and args[args.index("--clock") + 1] == "fast":
-        return math.inf
-    if "--speed" in args:
-        return float(args[args.index("--speed") + 1])
-    return 1.0
-
-
 class ConsoleController:
     """Drive one subject's session.
 
@@ -81,7 +71,7 @@ class ConsoleController:
         self.order = plan.condition_order(subject)
         self.recordings = Path(recordings)
         self.endpoint, self.station, self.loop_args, self.log = endpoint, station, list(loop_args), log
-        self.speed = loop_speed(self.loop_args)
+        self.speed = est.loop_speed(self.loop_args)
         self.duration_s = est.run_duration_s(plan)
         self.session_dir = run_folder(self.recordings, plan.name, subject, self.order[0]).parent
         # The console holds the subject's folder for its whole life and hands the lock to each loop process.
@@ -300,7 +290,12 @@ class ConsoleController:
             res = dict(run_id=nxt.run_id, condition=nxt.condition, run_kind=nxt.kind, status="aborted")
             res.update(rms_e_deg=math.nan, reason="before the run began")
         else:
-            res = json.loads(line)
+            try:
+                res = json.loads(line)
+                res["status"], res["run_id"], res["condition"]  # noqa: B018  (the fields used below)
+            except (ValueError, KeyError, TypeError) as exc:
+                self.last, self.status = None, {"state": "idle"}
+                raise HoexpError(f"the loop process for {nxt.run_id} printed a bad result line ({exc})") from None
             if res.get("status") == "completed" and math.isfinite(self.speed):
                 self.overheads_s.append(wall_s - self.duration_s / self.speed)
         if aborted is not None and res["status"] != "aborted":

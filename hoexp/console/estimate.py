@@ -21,6 +21,16 @@ display's 3 s countdown and 3 s feedback)."""
 SPARK = "▁▂▃▄▅▆▇█"
 
 
+def loop_speed(loop_args) -> float:
+    """Real-time factor of the loop processes from their arguments (``inf`` for the fast clock)."""
+    args = list(loop_args)
+    if "--clock" in args and args[args.index("--clock") + 1] == "fast":
+        return math.inf
+    if "--speed" in args:
+        return float(args[args.index("--speed") + 1])
+    return 1.0
+
+
 def run_duration_s(plan) -> float:
     """Run time of one run (run-in, measurement window, fade-out), s of run time."""
     return plan.timing.n_ticks * plan.timing.dt_s

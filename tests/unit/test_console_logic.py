@@ -126,3 +126,9 @@ def test_status_and_analysis_messages_are_validated():
     h.add_analysis(None)
     h.add_analysis({**err, "run": "C3 measurement-01"})  # the last word on a run replaces the earlier one
     assert h.dropped == 1 and h.analysis_lines() == [f"ERROR C3 measurement-01: {'x' * 500}"]
+
+
+def test_the_loop_speed_comes_from_the_loop_arguments():
+    assert est.loop_speed(["--clock", "realtime", "--speed", "4"]) == 4.0
+    assert est.loop_speed(["--clock", "fast", "--speed", "4"]) == math.inf
+    assert est.loop_speed([]) == 1.0
