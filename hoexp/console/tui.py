@@ -97,7 +97,7 @@ class ConsoleApp(App):
 
     def on_mount(self) -> None:
         table = self.query_one("#progress", DataTable)
-        table.add_columns("condition", "display / motion", "RMS e per run (deg)", "measurement", "decision")
+        table.add_columns("condition", "K_mf", "RMS e per run (deg)", "measurement", "decision")
         for pid in ("session", "run", "trace", "health", "break", "subject", "analysis"):
             self.query_one(f"#{pid}", Static).border_title = pid
         if self.subject is not None:
@@ -152,7 +152,7 @@ class ConsoleApp(App):
             meas = f"{len(p.measurement_rms)}/{self.plan.training.measurement_runs}"
             table.add_row(
                 p.condition + (" <" if nxt and nxt.condition == p.condition else ""),
-                f"{cond.display} / K_mf {cond.motion.k_mf:g}",
+                f"{cond.motion.k_mf:g}",
                 est.trend_text(p),
                 meas,
                 p.decision if p.training_done else f"training: {p.decision}",
@@ -188,7 +188,7 @@ class ConsoleApp(App):
         span = f"{len(trace) * (ctl.status.get('trace_dt_s') or 0.1):.0f} s" if trace else "-"
         self.query_one("#trace", Static).update(
             f"e, last {span} (full scale ±{self.plan.display.full_scale_deg:g} deg)\n"
-            + (est.sparkline(trace, 50, self.plan.display.full_scale_deg) if trace else "(no run yet)")
+            + (est.sparkline(trace, 50, self.plan.display.full_scale_deg) if trace else "(no trace yet)")
             + (f"\nnow {finite[-1]:+.2f} deg, |e| max {max(abs(v) for v in finite):.2f} deg" if finite else "")
         )
         self.query_one("#health", Static).update(ctl.health_text().replace(" | ", "\n"))
