@@ -81,9 +81,9 @@ class ConsoleApp(App):
     def compose(self) -> ComposeResult:
         yield Header()
         yield OptionList(*[f"subject {s}" for s in self.plan.design.subjects], id="subjects")
+        yield DataTable(id="progress")
         with Horizontal(id="main"):
             with Vertical(id="left"):
-                yield DataTable(id="progress")
                 yield Static("choose a subject", id="session", classes="panel")
                 yield Static("", id="run", classes="panel", markup=False)
                 yield Static("", id="trace", classes="panel", markup=False)
