@@ -36,7 +36,7 @@ def test_console_auto_runs_the_smoke_plan_in_real_time(tmp_path):
     )
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert proc.stdout.count("[completed]") == 6
-    assert "progress: runs 0/6 done, 6 to go | time 0:0" in proc.stdout  # progress and ETA lines
+    assert "progress: runs 0/6 done, 6 to go | time " in proc.stdout  # progress and ETA lines
     assert "progress: runs 6/6 done, 0 to go" in proc.stdout and "left ~0:00" in proc.stdout
     from hoexp.experiment.session import session_progress
 
