@@ -132,3 +132,20 @@ def test_the_loop_speed_comes_from_the_loop_arguments():
     assert est.loop_speed(["--clock", "realtime", "--speed", "4"]) == 4.0
     assert est.loop_speed(["--clock", "fast", "--speed", "4"]) == math.inf
     assert est.loop_speed([]) == 1.0
+
+
+def test_the_plan_s_break_schedule_is_optional_and_validated(tmp_path, smoke_plan):
+    import yaml
+
+    from hoexp.errors import PlanError
+    from hoexp.plan import load_plan
+
+    assert (smoke_plan.session.break_every_runs, smoke_plan.session.break_s) == (6, 300.0)  # the default
+    data = yaml.safe_load(smoke_plan.model_dump_json())
+    for bad, words in (({"break_every_runs": -1}, "break_every_runs"), ({"break_s": 0}, "break_s")):
+        path = tmp_path / "p.yaml"
+        path.write_text(yaml.safe_dump({**data, "session": bad}))
+        with pytest.raises(PlanError, match=words):
+            load_plan(path)
+    path.write_text(yaml.safe_dump({**data, "session": {"break_every_runs": 0}}))
+    assert load_plan(path).session.break_every_runs == 0
