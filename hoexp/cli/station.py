@@ -203,11 +203,45 @@ def _opts(args):
     )
 
 
+_TERMINATED = []
+"""Non-empty once SIGTERM came (before the loop module is imported)."""
+
+
+def _terminated(signum, frame):
+    _TERMINATED.append(signum)
+    raise KeyboardInterrupt
+
+
 def cmd_run(args) -> int:
+    import signal
+
+    # The console's abort (SIGTERM) may come while this process starts: from here on it ends the
+    # process with an 'aborted' result line like an abort during the run (run_one handles that one).
+    signal.signal(signal.SIGTERM, _terminated)
+    try:
+        return _cmd_run(args)
+    except KeyboardInterrupt:
+        from hoexp.experiment.run import run_id
+
+        out = dict(run_id=run_id(args.kind, args.index, args.attempt), condition=args.condition, run_kind=args.kind)
+        out.update(subject=args.subject, status="aborted", reason="interrupted before the run began")
+        out.update(rms_e_deg=float("nan"))
+        print(json.dumps(out), flush=True)
+        return 130
+
+
+def _cmd_run(args) -> int:
+    import signal
+
     from hoexp.experiment.headless import load_plan_arg
     from hoexp.experiment.session import NextRun
+    from hoexp.station import loop
     from hoexp.station.loop import EXIT_STATUS, run_one
     from hoexp.station.transport import open_session
+
+    if _TERMINATED:  # a SIGTERM during the imports that a library swallowed
+        raise KeyboardInterrupt
+    signal.signal(signal.SIGTERM, loop._interrupt)  # sets loop.ABORTED, checked before the first tick
 
     path, plan, text, sha = load_plan_arg(args.plan)
     if args.condition not in plan.conditions:

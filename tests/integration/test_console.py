@@ -37,6 +37,8 @@ def test_console_auto_runs_the_smoke_plan_in_real_time(tmp_path):
     )
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert proc.stdout.count("[completed]") == 6
+    assert "progress: runs 0/6 done, 6 to go | time " in proc.stdout  # progress and ETA lines
+    assert "progress: runs 6/6 done, 0 to go" in proc.stdout and "left ~0:00" in proc.stdout
     from hoexp.experiment.session import session_progress
 
     progress, nxt = session_progress(load_plan(PLANS / "smoke.yaml"), "1", tmp_path)
@@ -76,7 +78,9 @@ def test_tui_starts_and_records_a_run_by_key(tmp_path):
             await pilot.pause(0.5)
             assert app.ctl.last["status"] == "completed"
             assert app.next_run.run_id == "measurement-01"
-            await pilot.press("r")  # repeat the last run as its second attempt
+            await pilot.press("r")  # repeat the last run as its second attempt (Enter: no reason)
+            await pilot.pause()
+            await pilot.press("enter")
             deadline = time.monotonic() + 60
             while (app.ctl.running or app.ctl.last["run_id"] != "training-01-a2") and time.monotonic() < deadline:
                 await pilot.pause(0.2)

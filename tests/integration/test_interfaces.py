@@ -304,7 +304,7 @@ def schema_errors(value, schema, root=None, at="$") -> list[str]:
     if "maxLength" in schema and isinstance(value, str) and len(value) > schema["maxLength"]:
         errors.append(f"{at}: longer than {schema['maxLength']}")
     if "maxItems" in schema and isinstance(value, list) and len(value) > schema["maxItems"]:
-        errors.append(f"{at}: more than {schema['maxItems']} items")
+        errors.append(f"{at}: {len(value)} items > {schema['maxItems']}")
     if isinstance(value, dict):
         props = schema.get("properties", {})
         errors += [f"{at}: missing {k!r}" for k in schema.get("required", []) if k not in value]
@@ -356,6 +356,10 @@ def test_the_schema_check_catches_what_it_should():
     assert schema_errors({**running, "k": -1}, schema) and schema_errors({**running, "t": "0"}, schema)
     assert schema_errors({**running, "state": "flying"}, schema) and schema_errors({"state": "idle"}, schema)
     assert _undeclared({**running, "extra": 1}, schema) == ["$.extra"]
+    traced = {**running, "overruns": 0, "e_trace_deg": [0.5, None] * 25, "e_trace_dt_s": 0.1}
+    assert schema_errors(traced, schema) == [] and _undeclared(traced, schema) == []
+    assert schema_errors({**traced, "e_trace_deg": [0.0] * 65}, schema)  # the trace is bounded
+    assert schema_errors({**traced, "e_trace_dt_s": 0.0}, schema) and schema_errors({**traced, "overruns": -1}, schema)
 
 
 def check_message(key: str, encoding: str, payload: bytes) -> dict:
@@ -471,7 +475,7 @@ def test_messages_of_a_real_station_match_the_shipped_schemas(short_plan, tmp_pa
         seen.setdefault(k, []).append(check_message(k, enc, payload))
     assert ours["motion/setpoint"] == 2
     display_keys = {k for k in INTERFACES if k.startswith("display/")}  # no session display in this run
-    assert set(seen) == set(INTERFACES) - {"platform/alive"} - display_keys, set(seen)
+    assert set(seen) == set(INTERFACES) - {"platform/alive", "analysis/alive"} - display_keys, set(seen)
     assert len(seen["motion/setpoint"]) >= 350 and len(seen["platform/state"]) >= 350  # 100 Hz over 3.56 s
     statuses = [m["state"] for m in seen["loop/status"]]
     assert statuses.count("running") >= 15 and statuses[-1] == "idle"
