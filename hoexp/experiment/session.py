@@ -22,7 +22,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from hoexp.errors import FaultError, RecordingError, RecordingFault
+from hoexp.errors import FaultError, HoexpError, RecordingError, RecordingFault
 from hoexp.experiment.run import RunResult, RunSpec, execute_run, parse_run_id, run_id
 from hoexp.plan import Plan, Training
 from hoexp.plan.names import check_name
