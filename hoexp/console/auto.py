@@ -36,5 +36,6 @@ def run_auto(ctl) -> list:
         )
         if res["status"] != "completed" and nxt.attempt >= 3:
             raise HoexpError(f"{nxt.run_id}: three attempts failed (last: {res['reason']})")
+    ctl.show("waiting", title="Session complete", subtitle="thank you")
     journal(ctl.session_dir, "console_auto_end")
     return progress

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import signal
 import subprocess
 import sys
@@ -26,6 +25,7 @@ from hoexp.console import journal as jr
 from hoexp.console import views
 from hoexp.console.auto import run_auto
 from hoexp.console.live import Health, check_analysis, check_status
+from hoexp.console.processes import OwnedProcess
 from hoexp.errors import HoexpError
 from hoexp.experiment.run import parse_run_id, run_id
 from hoexp.experiment.session import NextRun, check_reason, journal, scan_condition, session_progress, skip_slot
@@ -33,7 +33,7 @@ from hoexp.plan import Plan
 from hoexp.plan.names import check_name
 from hoexp.recording.lock import SessionLock
 from hoexp.recording.paths import run_folder
-from hoexp.station.transport import decode_json, key, open_session
+from hoexp.station.transport import decode_json, key, open_session, publish_json
 
 
 class ConsoleController:
@@ -76,6 +76,13 @@ class ConsoleController:
         self.session_dir = run_folder(self.recordings, plan.name, subject, self.order[0]).parent
         # The console holds the subject's folder for its whole life and hands the lock to each loop process.
         self.lock = SessionLock(self.session_dir, "hoexp console").acquire()
+        try:
+            self._open(endpoint, station)
+        except BaseException:
+            self.lock.release()  # a console that could not open (zenoh, the journal) holds nothing
+            raise
+
+    def _open(self, endpoint: str, station: str) -> None:
         self.opened_s = time.monotonic()
         self.status: dict = {"state": "idle"}
         self.trace: list = []
@@ -83,7 +90,6 @@ class ConsoleController:
         self.last: dict | None = None
         self.current: NextRun | None = None
         self.loop_proc: subprocess.Popen | None = None
-        self.platform_proc: subprocess.Popen | None = None
         self.overheads_s: list[float] = []
         self.ended: str | None = None
         """The operator's reason if the session was ended early."""
@@ -102,7 +108,25 @@ class ConsoleController:
             self.zsession.declare_subscriber(key(station, "analysis", "error"), self._on_error),
             live.declare_subscriber(key(station, "platform", "alive"), self._on_platform, history=True),
             live.declare_subscriber(key(station, "analysis", "alive"), self._on_analysis, history=True),
+            live.declare_subscriber(key(station, "display", "alive"), self._on_display, history=True),
         ]
+        self.display_session = _option(self.loop_args, "--display") == "session"
+        """The loop draws on the participant's display process (``--display session``), which the
+        console keeps up for the whole session."""
+        self.platform = OwnedProcess(
+            "platform",
+            self._hoexp("platform", str(self.plan_path)),
+            lambda: self.health.platform_alive,
+            key(station, "platform", "alive"),
+            self.session_dir,
+        )
+        self.display = OwnedProcess(
+            "display",
+            self._hoexp("display", str(self.plan_path)),
+            lambda: self.health.display_alive,
+            key(station, "display", "alive"),
+            self.session_dir,
+        )
 
     # -- zenoh callbacks (zenoh's threads; each only replaces a reference) ---------------------
     def _on_status(self, sample) -> None:
@@ -143,6 +167,9 @@ class ConsoleController:
     def _on_analysis(self, sample) -> None:
         self.health.analysis_alive = self._put(sample)
 
+    def _on_display(self, sample) -> None:
+        self.health.display_alive = self._put(sample)
+
     @property
     def platform_alive(self) -> bool:
         return self.health.platform_alive
@@ -152,34 +179,22 @@ class ConsoleController:
         return [sys.executable, "-m", "hoexp", *args, "--endpoint", self.endpoint, "--station", self.station]
 
     def start_platform(self, timeout_s: float = 20.0) -> None:
-        """Start the platform stand-in on this machine (on a lab network: wait for the lab's platform)."""
-        if self.platform_proc is not None and self.platform_proc.poll() is None:
-            return
-        if os.environ.get("HOEXP_ZENOH_CONFIG"):  # a lab network: the platform runs on its own machine
-            deadline = time.monotonic() + timeout_s
-            while not self.platform_alive:
-                if time.monotonic() > deadline:
-                    raise HoexpError(
-                        f"no platform on the network holds {key(self.station, 'platform', 'alive')}; start "
-                        "`hoexp platform PLAN --zenoh-config platform.json5` on the platform's machine"
-                    )
-                time.sleep(0.05)
-            return
-        self.platform_proc = subprocess.Popen(
-            self._hoexp("platform", str(self.plan_path)),
-            stdout=subprocess.DEVNULL,
-            stderr=subprocess.DEVNULL,
-            start_new_session=True,
-        )
-        journal(self.session_dir, "operator_start_platform", platform_pid=self.platform_proc.pid)
-        deadline = time.monotonic() + timeout_s
-        while not self.platform_alive:
-            if self.platform_proc.poll() is not None or time.monotonic() > deadline:
-                raise HoexpError("the platform process did not come up (try `hoexp platform PLAN` by hand to see why)")
-            time.sleep(0.05)
+        """The station's processes for this session: the platform stand-in and, with ``--display
+        session``, the participant's display (each used if it runs already, else started here; on a
+        lab network waited for). The display then shows 'waiting' until the first run."""
+        self.platform.ensure(timeout_s)
+        if self.display_session:
+            self.display.ensure(timeout_s)
+            self.show("waiting", title="Please wait", subtitle="the next run starts soon")
+
+    def show(self, screen: str, **fields) -> None:
+        """Put a screen on the participant's display (``display/screen``; only with ``--display session``)."""
+        if self.display_session and self.zsession is not None:
+            publish_json(self.zsession, key(self.station, "display", "screen"), dict(screen=screen, **fields))
 
     def progress(self):
-        return session_progress(self.plan, self.subject, self.recordings, self.log, recover_killed=True)
+        # Recovery and reserve clean-up only between runs: the running loop process holds the lock we lent it.
+        return session_progress(self.plan, self.subject, self.recordings, self.log, recover_killed=not self.running)
 
     def start_run(self, nxt: NextRun, action: str = "start", reason: str = "") -> None:
         if self.running:
@@ -331,6 +346,7 @@ class ConsoleController:
             raise HoexpError(f"break of {break_s} s is not allowed (0-3600 s)")
         journal(self.session_dir, "break_start", break_s=break_s, runs_since_break=self.runs_since_break)
         self.break_until, self.runs_since_break = time.monotonic() + break_s, 0
+        self.show("break", title="Break", subtitle="relax; the next run starts after the break", seconds=break_s)
 
     def end_break(self) -> None:
         """End the break (early if its time is not over), journaled."""
@@ -339,6 +355,7 @@ class ConsoleController:
         left = self.break_left_s()
         journal(self.session_dir, "break_end", early=left > 0, left_s=round(left, 1))
         self.break_until = None
+        self.show("waiting", title="Please wait", subtitle="the next run starts soon")
 
     def add_note(self, text: str) -> None:
         text = jr.check_note(text)
@@ -379,27 +396,40 @@ class ConsoleController:
         return run_auto(self)
 
     def close(self) -> None:
-        """Abort a running run, stop the platform stand-in, leave zenoh, give up the lock (once)."""
+        """Abort a running run, stop the processes started here, leave zenoh, give up the lock (once).
+
+        Best effort: a step that fails (a full disk for the journal) does not keep the later ones
+        from running, so no child process is left behind and the lock is always released."""
         if self.zsession is None:
             return
-        self.abort("the console was closed")
-        if self.loop_proc is not None:
-            try:
-                self.loop_proc.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                self.loop_proc.kill()
-        self.end_break()
-        if self.platform_proc is not None and self.platform_proc.poll() is None:
-            self.platform_proc.terminate()
-            try:
-                self.platform_proc.wait(timeout=5)
-            except subprocess.TimeoutExpired:
-                self.platform_proc.kill()
-        for s in self._subs:
-            try:
-                s.undeclare()
-            except Exception:
-                pass
-        self.zsession.close()
-        self.zsession = None
-        self.lock.release()
+        steps = [
+            lambda: self.abort("the console was closed"),
+            self._wait_loop,
+            self.end_break,
+            self.display.stop,
+            self.platform.stop,
+            *(s.undeclare for s in self._subs),
+            self.zsession.close,
+        ]
+        try:
+            for step in steps:
+                try:
+                    step()
+                except Exception:  # noqa: BLE001 - go on closing; the journal says what happened before
+                    pass
+        finally:
+            self.zsession = None
+            self.lock.release()
+
+    def _wait_loop(self) -> None:
+        if self.loop_proc is None:
+            return
+        try:
+            self.loop_proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            self.loop_proc.kill()
+
+
+def _option(args: list[str], name: str) -> str | None:
+    """The value after `name` in an argument list (None if absent)."""
+    return args[args.index(name) + 1] if name in args[:-1] else None

@@ -99,6 +99,7 @@ class Health:
 
     platform_alive: bool = False
     analysis_alive: bool = False
+    display_alive: bool = False
     analysis: OrderedDict = field(default_factory=OrderedDict)
     """Run ("C3 measurement-02") -> its last analysis result or error."""
     dropped: int = 0

@@ -164,6 +164,8 @@ class ConsoleApp(App):
             self._say(
                 f"next: {nxt.condition} {nxt.run_id} - {escape(nxt.why)}" if nxt else "[green]session complete[/]"
             )
+            if nxt is None:
+                self.ctl.show("waiting", title="Session complete", subtitle="thank you")
         self._refresh_status()
 
     def _refresh_status(self) -> None:
@@ -326,7 +328,7 @@ class ConsoleApp(App):
             return
         try:
             self.ctl.start_platform()
-            self._say("platform alive")
+            self._say("platform alive" + (" | participant's display alive" if self.ctl.display_session else ""))
         except HoexpError as exc:
             self._say(f"[red]{escape(str(exc))}[/]")
 

@@ -28,6 +28,8 @@ def health_text(ctl) -> str:
         f"platform {'alive' if h.platform_alive else 'NOT alive'}",
         f"analysis {'alive' if h.analysis_alive else 'not running'}",
     ]
+    if ctl.display_session:
+        parts.insert(1, f"display {'alive' if h.display_alive else 'NOT alive'}")
     if st.get("state") == "running":
         late = st.get("max_lateness_ms")
         parts.append(f"tick lateness {late:.2f} ms" if late is not None else "tick lateness -")

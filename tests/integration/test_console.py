@@ -155,3 +155,35 @@ def test_loop_process_rejects_unknown_condition(tmp_path):
         timeout=60,
     )
     assert proc.returncode == ExitStatus.REFUSED and "allowed: C0, C3" in proc.stderr and "Traceback" not in proc.stderr
+
+
+@pytest.mark.slow
+def test_console_auto_keeps_one_participant_display_up_for_the_whole_session(tmp_path):
+    """--display session: the console starts `hoexp display` once, every run draws on it (its frame
+    counter runs on from recording to recording: one process, one window) and it is stopped at the end."""
+    import os
+
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    env = dict(os.environ, SDL_VIDEODRIVER="dummy", SDL_AUDIODRIVER="dummy")
+    cmd = [sys.executable, "-m", "hoexp", "console", str(PLANS / "smoke.yaml"), "--auto", "--speed", "4"]
+    cmd += ["--display", "session", "--countdown-s", "0.5", "--recordings", str(tmp_path), "--endpoint", endpoint]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600, env=env)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert proc.stdout.count("[completed]") == 6, proc.stdout
+    log = [json.loads(line) for line in (tmp_path / "smoke/1/session.log.jsonl").read_text().splitlines()]
+    started = [e for e in log if e["event"] == "operator_start_display"]
+    assert len(started) == 1, started
+    runs = sorted((tmp_path / "smoke/1").rglob("*.mcap"), key=lambda p: read_run(p).start_time_ns)
+    assert len(runs) == 6
+    frames = [read_run(p).frames["frame"] for p in runs]
+    assert all(len(f) > 30 for f in frames)  # every run was drawn
+    firsts, lasts = [int(f[0]) for f in frames], [int(f[-1]) for f in frames]
+    assert all(b > a for a, b in zip(lasts, firsts[1:])), (firsts, lasts)  # one display process throughout
+    for p in runs:
+        figures = read_run(p).end_event["display_frames"]
+        assert figures["frames"] > 30 and figures["dropped_frames"] <= 5, figures
+    pid = started[0]["pid"]
+    deadline = time.monotonic() + 10
+    while os.path.exists(f"/proc/{pid}") and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not os.path.exists(f"/proc/{pid}")  # stopped with the console
