@@ -212,8 +212,20 @@ def _terminated(signum, frame):
     raise KeyboardInterrupt
 
 
+def _check_pilot_and_display(args) -> None:
+    """Keyboard and mouse are read from the loop process's own window, which ``--display session``
+    does not open (the participant's window belongs to ``hoexp display``)."""
+    if args.display == "session" and args.pilot in ("keyboard", "mouse"):
+        raise UsageError(
+            f"--pilot {args.pilot} reads the loop's own window, which --display session does not open; "
+            "use --display window, or a joystick (or the simulated pilot) with --display session"
+        )
+
+
 def cmd_run(args) -> int:
     import signal
+
+    _check_pilot_and_display(args)
 
     # The console's abort (SIGTERM) may come while this process starts: from here on it ends the
     # process with an 'aborted' result line like an abort during the run (run_one handles that one).
@@ -274,6 +286,7 @@ def cmd_console(args) -> int:
     from hoexp.experiment.headless import load_plan_arg
     from hoexp.station.transport import endpoint_default
 
+    _check_pilot_and_display(args)
     path, plan, _, _ = load_plan_arg(args.plan)
     subject = args.subject or (plan.design.subjects[0] if args.auto else None)
     loop_args = [

@@ -147,3 +147,6 @@ def test_command_line_checks_are_usage_errors():
         assert main(["montecarlo", "smoke", "--workers", "2", "--scheduler", "tcp://127.0.0.1:1"]) == ExitStatus.USAGE
         assert main(["analyze", "x.mcap", "--grid", "n_q=1-2"]) == ExitStatus.USAGE
         assert main(["plan", "no-such-plan-anywhere"]) == ExitStatus.REFUSED
+        run = ["run", "smoke", "--subject", "1", "--condition", "C0", "--kind", "training", "--index", "1"]
+        assert main([*run, "--pilot", "keyboard", "--display", "session"]) == ExitStatus.USAGE
+        assert main(["console", "smoke", "--pilot", "mouse", "--display", "session"]) == ExitStatus.USAGE
