@@ -16,6 +16,7 @@ def run_auto(ctl) -> list:
         progress, nxt = ctl.progress()
         ctl.log(f"  progress: {est.session_line(ctl.estimate(progress))}")
         if nxt is None:
+            ctl.session_complete = True
             break
         if ctl.break_due:
             ctl.log(f"  {ctl.break_text()}: not waited for in --auto")

@@ -94,6 +94,8 @@ class ConsoleController:
         self.ended: str | None = None
         """The operator's reason if the session was ended early."""
         self.break_until: float | None = None
+        self.session_complete = False
+        """Set once no run is left (the panels stop announcing breaks)."""
         self._abort_reason: str | None = None
         self._run_started = 0.0
         events = jr.read_journal(self.session_dir)

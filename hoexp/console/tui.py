@@ -158,6 +158,7 @@ class ConsoleApp(App):
                 p.decision if p.training_done else f"training: {p.decision}",
             )
         self.next_run = nxt
+        self.ctl.session_complete = nxt is None
         if self.ctl.ended is not None:
             self._say(f"[yellow]session ended by the operator: {escape(self.ctl.ended)}[/]")
         else:
@@ -227,7 +228,9 @@ class ConsoleApp(App):
             color = {"completed": "green", "aborted": "yellow"}.get(res["status"], "red")
             rms = res["rms_e_deg"]
             rms_txt = f"RMS e = {rms:.3f} deg " if rms == rms else ""
-            msg = f"{res['condition']} {res['run_id']}: {rms_txt}[{color}]{res['status']}[/] {escape(res.get('reason') or '')}"
+            reason = res.get("reason") or ""
+            status = "" if reason.startswith(res["status"]) else f"{res['status']} "  # "aborted aborted by ..."
+            msg = f"{res['condition']} {res['run_id']}: {rms_txt}[{color}]{status}{escape(reason)}[/]"
         except HoexpError as exc:
             msg = f"[red]{escape(str(exc))}[/]"
         self.call_from_thread(self._say, msg)

@@ -44,6 +44,8 @@ def break_text(ctl) -> str:
     if left is not None:
         return f"BREAK {est.format_duration(left)} left" + (" (over: start when ready)" if left <= 0 else "")
     every = ctl.plan.session.break_every_runs
+    if ctl.session_complete:
+        return "session complete: no more breaks"
     if ctl.break_due:
         return (
             f"break due ({ctl.runs_since_break} runs since the last; {est.format_duration(ctl.plan.session.break_s)})"
