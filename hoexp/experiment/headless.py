@@ -1,6 +1,6 @@
 """Headless sessions with the simulated pilot, as the CLI, the tests and the benchmarks run them.
 
-:func:`headless_session` builds a :class:`~hoexp.experiment.session.Session` from a plan
+:func:`headless_session` builds a :class:`~hoexp.experiment.session_runner.Session` from a plan
 argument with the simulated pilot. The clock and the platform default to the fast clock and
 the in-process platform model; the station layer hands in the real-time clock and the zenoh
 platform link (:func:`hoexp.station.sessions.station_session`), the replay layer a live sink.
@@ -49,7 +49,7 @@ def headless_session(
     f_n : float, optional
         Remnant intensity F_n in [0, 1) (default: the plan's).
     on_run_closed, log
-        As for :class:`~hoexp.experiment.session.Session`.
+        As for :class:`~hoexp.experiment.session_runner.Session`.
     make_clock : callable, optional
         ``() -> clock`` (default: :class:`~hoexp.sim.clock.FastClock`), named `clock_name`.
     make_platform : callable, optional
@@ -62,7 +62,7 @@ def headless_session(
     (Session, float)
         The session and its wall time, s.
     """
-    from hoexp.experiment.session import Session
+    from hoexp.experiment.session_runner import Session
     from hoexp.sim.clock import FastClock
     from hoexp.sim.closed_loop import remnant_gain
     from hoexp.sim.platform import PlatformModel

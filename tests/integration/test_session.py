@@ -182,7 +182,8 @@ def test_a_recovered_copy_never_hides_a_complete_recording(smoke_session, tmp_pa
 def test_progress_recovers_killed_files_only_under_the_lock(smoke_session, tmp_path, smoke_plan):
     import shutil
 
-    from hoexp.experiment.session import Session, session_progress
+    from hoexp.experiment.session import session_progress
+    from hoexp.experiment.session_runner import Session
 
     root, _, _ = smoke_session
     shutil.copytree(root / "smoke", tmp_path / "smoke")
