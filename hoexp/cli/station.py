@@ -107,41 +107,6 @@ def add_parsers(sub) -> None:
     zenoh_args(p)
     p.set_defaults(func=cmd_display, extra="station")
 
-    p = sub.add_parser("router", help="the station's zenoh router for a lab network (TLS, access control by role)")
-    p.add_argument(
-        "--zenoh-config",
-        required=True,
-        metavar="FILE",
-        help="the router's zenoh config (JSON5), e.g. router.json5 of `hoexp lab-config`",
-    )
-    p.set_defaults(func=cmd_router, extra="station")
-
-    p = sub.add_parser(
-        "lab-config",
-        help="make a lab's CA, a certificate per role and the zenoh configs (openssl)",
-        description="Writes OUT/ca.pem, ca.key (keep it off the station machines), router.{key,pem,json5} and, per "
-        "role (loop, platform, analysis, viewer), <role>.{key,pem,json5}. Copy ca.pem and a role's three files to "
-        "each machine; see docs/security.md.",
-    )
-    p.add_argument("out", metavar="OUT", help="new folder for the lab's keys and configs (never overwritten)")
-    p.add_argument(
-        "--router", required=True, metavar="HOST", help="IP address or host name the machines use to reach the router"
-    )
-    p.add_argument(
-        "--port", type=int, default=7447, metavar="PORT", help="the router's TCP port, 1-65535 (default: %(default)s)"
-    )
-    p.add_argument(
-        "--station", default="lab", metavar="NAME", help="station name in the zenoh keys (default: %(default)s)"
-    )
-    p.add_argument(
-        "--days",
-        type=int,
-        default=825,
-        metavar="DAYS",
-        help="validity of the role certificates, days (default: %(default)s)",
-    )
-    p.set_defaults(func=cmd_lab_config)
-
 
 def _loop_options(p, pilot_default="model") -> None:
     p.add_argument(
@@ -390,40 +355,4 @@ def cmd_display(args) -> int:
                 print(f"display: dropped {display.drops.total} malformed message(s): {dict(display.drops.counts)}")
     finally:
         session.close()
-    return 0
-
-
-def cmd_router(args) -> int:
-    import signal
-    import threading
-
-    from hoexp.station.transport import open_session
-
-    stop = threading.Event()
-    signal.signal(signal.SIGTERM, lambda *a: stop.set())
-    session = open_session(config_file=args.zenoh_config)
-    print(f"router ready: {args.zenoh_config} (zenoh id {session.info.zid()})", flush=True)
-    try:
-        stop.wait()
-    except KeyboardInterrupt:
-        pass
-    session.close()
-    return 0
-
-
-def cmd_lab_config(args) -> int:
-    from hoexp.station.lab import ROLES, make_lab
-
-    if not 0 < args.port < 65536 or args.days < 1:
-        raise UsageError("--port must be 1-65535 and --days at least 1")
-    make_lab(args.out, args.router, port=args.port, station=args.station, days=args.days)
-    print(f"lab configuration for station {args.station!r} in {args.out}:")
-    print(
-        f"  router machine ({args.router}): ca.pem router.key router.pem router.json5  ->  hoexp router --zenoh-config router.json5"
-    )
-    for role, spec in ROLES.items():
-        print(
-            f"  {role:<9} ({spec.processes}): ca.pem {role}.key {role}.pem {role}.json5  ->  --zenoh-config {role}.json5"
-        )
-    print("  ca.key signs new certificates: keep it off the station machines")
     return 0

@@ -33,6 +33,7 @@ def test_each_station_key_is_put_by_exactly_one_role_and_reads_are_for_every_rol
     tokens = [r for r in acl["rules"] if r["flows"] == ["ingress"] and "liveliness_token" in r["messages"]]
     assert [(r["id"], r["key_exprs"]) for r in tokens] == [
         ("platform-token", ["hoexp/simona/platform/alive"]),
+        ("analysis-token", ["hoexp/simona/analysis/alive"]),
         ("display-token", ["hoexp/simona/display/alive"]),
     ]
     subjects = {s["id"]: s["cert_common_names"] for s in acl["subjects"]}
