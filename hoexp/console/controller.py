@@ -108,26 +108,23 @@ class ConsoleController:
             self.zsession.declare_subscriber(key(station, "loop", "status"), self._on_status),
             self.zsession.declare_subscriber(key(station, "analysis", "summary"), self._on_summary),
             self.zsession.declare_subscriber(key(station, "analysis", "error"), self._on_error),
-            live.declare_subscriber(key(station, "platform", "alive"), self._on_platform, history=True),
-            live.declare_subscriber(key(station, "analysis", "alive"), self._on_analysis, history=True),
-            live.declare_subscriber(key(station, "display", "alive"), self._on_display, history=True),
+            *(
+                live.declare_subscriber(key(station, part, "alive"), self._token(part), history=True)
+                for part in ("platform", "analysis", "display")
+            ),
         ]
         self.display_session = _option(self.loop_args, "--display") == "session"
         """The loop draws on the participant's display process (``--display session``), which the
         console keeps up for the whole session."""
-        self.platform = OwnedProcess(
-            "platform",
-            self._hoexp("platform", str(self.plan_path)),
-            lambda: self.health.platform_alive,
-            key(station, "platform", "alive"),
-            self.session_dir,
-        )
-        self.display = OwnedProcess(
-            "display",
-            self._hoexp("display", str(self.plan_path)),
-            lambda: self.health.display_alive,
-            key(station, "display", "alive"),
-            self.session_dir,
+        self.platform, self.display = (
+            OwnedProcess(
+                part,
+                self._hoexp(part, str(self.plan_path)),
+                lambda part=part: getattr(self.health, f"{part}_alive"),
+                key(station, part, "alive"),
+                self.session_dir,
+            )
+            for part in ("platform", "display")
         )
 
     # -- zenoh callbacks (zenoh's threads; each only replaces a reference) ---------------------
@@ -163,14 +160,13 @@ class ConsoleController:
 
         return sample.kind == zenoh.SampleKind.PUT
 
-    def _on_platform(self, sample) -> None:
-        self.health.platform_alive = self._put(sample)
+    def _token(self, part: str):
+        """The callback of a liveliness token: ``health.<part>_alive`` follows it."""
 
-    def _on_analysis(self, sample) -> None:
-        self.health.analysis_alive = self._put(sample)
+        def on_token(sample) -> None:
+            setattr(self.health, f"{part}_alive", self._put(sample))
 
-    def _on_display(self, sample) -> None:
-        self.health.display_alive = self._put(sample)
+        return on_token
 
     @property
     def platform_alive(self) -> bool:

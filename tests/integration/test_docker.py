@@ -109,6 +109,8 @@ def test_services_run_on_the_host_with_the_same_configs(tmp_path, compose):
     port = free_port()
     router = _router(port)
     cfg = str(_client_config(tmp_path, port))
+    for folder in ("recordings", "reports"):  # the image makes /data/recordings and /data/reports (Dockerfile)
+        (tmp_path / folder).mkdir()
     procs = []
     try:
         for name in ("platform", "analysis-service"):
