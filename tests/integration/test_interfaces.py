@@ -517,7 +517,16 @@ def test_the_example_bridge_is_the_platform_of_a_real_run(short_plan, tmp_path):
     got, _ = _capture(router)
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}  # the bridge needs no hoexp on its path
     bridge = subprocess.Popen(
-        [sys.executable, str(BRIDGE), "--connect", endpoint, "--rate-limit", "200"],
+        [
+            sys.executable,
+            str(BRIDGE),
+            "--connect",
+            endpoint,
+            "--rate-limit",
+            "200",
+            "--acc-limit",
+            "5000",
+        ],  # the plan's
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
         text=True,
