@@ -3,8 +3,11 @@
 from __future__ import annotations
 
 from hoexp.console import estimate as est
-from hoexp.errors import HoexpError
+from hoexp.errors import FaultError, HoexpError
 from hoexp.experiment.session import journal
+
+MAX_FAILED_STARTS = 3
+"""Loop processes in a row that end without a result line before ``--auto`` gives up."""
 
 
 def run_auto(ctl) -> list:
@@ -12,6 +15,7 @@ def run_auto(ctl) -> list:
     (breaks are journaled as due but not waited for: the simulated pilot needs none)."""
     journal(ctl.session_dir, "console_auto_start", order=ctl.order)
     ctl.start_platform()
+    failed = 0
     while True:
         progress, nxt = ctl.progress()
         ctl.log(f"  progress: {est.session_line(ctl.estimate(progress))}")
@@ -28,15 +32,19 @@ def run_auto(ctl) -> list:
             res = ctl.wait_run()
         except HoexpError as exc:  # the loop process died (killed, crashed): its file is recovered next
             ctl.log(f"  ! {exc}")
-            if nxt.attempt >= 3:
-                raise
+            failed += 1
+            if nxt.attempt >= 3 or failed >= MAX_FAILED_STARTS:  # a loop that fails before its file exists
+                raise FaultError(
+                    f"{nxt.condition} {nxt.run_id}: the loop process failed {failed} time(s): {exc}"
+                ) from None
             continue
+        failed = 0
         ctl.log(
             f"  {res['condition']} {res['run_id']:<16} RMS e = {res['rms_e_deg']:6.3f} deg  [{res['status']}]"
             + (f" {res['reason']}" if res.get("reason") else "")
         )
         if res["status"] != "completed" and nxt.attempt >= 3:
-            raise HoexpError(f"{nxt.run_id}: three attempts failed (last: {res['reason']})")
+            raise FaultError(f"{nxt.run_id}: three attempts failed (last: {res['reason']})")
     ctl.show("waiting", title="Session complete", subtitle="thank you")
     journal(ctl.session_dir, "console_auto_end")
     return progress

@@ -26,7 +26,7 @@ from hoexp.console import views
 from hoexp.console.auto import run_auto
 from hoexp.console.live import Health, check_analysis, check_status
 from hoexp.console.processes import OwnedProcess
-from hoexp.errors import HoexpError
+from hoexp.errors import ExitStatus, FaultError, HoexpError
 from hoexp.experiment.run import parse_run_id, run_id
 from hoexp.experiment.session import NextRun, check_reason, journal, scan_condition, session_progress, skip_slot
 from hoexp.plan import Plan
@@ -294,11 +294,23 @@ class ConsoleController:
         wall_s = time.monotonic() - self._run_started
         line = next((ln for ln in reversed(out.splitlines()) if ln.startswith("{")), None)
         nxt, aborted = self.current, self._abort_reason
-        if line is None and aborted is None:
+        code = self.loop_proc.returncode
+        if line is None and (aborted is None or code not in (0, ExitStatus.INTERRUPTED)):
             msg = (err.strip().splitlines() or ["no output"])[-1]
             self.last, self.status = None, {"state": "idle"}
-            journal(self.session_dir, "run_failed_to_start", run_id=nxt.run_id, error=msg)
-            raise HoexpError(f"the loop process for {nxt.run_id} failed: {msg}")
+            refused = code in (ExitStatus.USAGE, ExitStatus.REFUSED)
+            journal(
+                self.session_dir,
+                "run_refused" if refused else "run_failed",
+                run_id=nxt.run_id,
+                exit_status=code,
+                error=msg,
+                recorded=(
+                    run_folder(self.recordings, self.plan.name, self.subject, nxt.condition) / f"{nxt.run_id}.mcap"
+                ).exists(),
+            )
+            error = HoexpError if refused else FaultError
+            raise error(f"the loop process for {nxt.run_id} {'refused' if refused else 'failed'} (exit {code}): {msg}")
         if line is None:  # SIGTERM before the run began: nothing recorded
             res = dict(run_id=nxt.run_id, condition=nxt.condition, run_kind=nxt.kind, status="aborted")
             res.update(rms_e_deg=math.nan, reason="before the run began")
@@ -308,7 +320,7 @@ class ConsoleController:
                 res["status"], res["run_id"], res["condition"]  # noqa: B018  (the fields used below)
             except (ValueError, KeyError, TypeError) as exc:
                 self.last, self.status = None, {"state": "idle"}
-                raise HoexpError(f"the loop process for {nxt.run_id} printed a bad result line ({exc})") from None
+                raise FaultError(f"the loop process for {nxt.run_id} printed a bad result line ({exc})") from None
             if res.get("status") == "completed" and math.isfinite(self.speed):
                 self.overheads_s.append(wall_s - self.duration_s / self.speed)
         if aborted is not None and res["status"] != "aborted":

@@ -49,7 +49,7 @@ def read_journal(session_dir: Path, limit_bytes: int = MAX_JOURNAL_READ_BYTES) -
     for line in lines:
         try:
             entry = json.loads(line)
-        except ValueError:
+        except (ValueError, RecursionError):  # a damaged or hostile line: not an event
             continue
         if isinstance(entry, dict) and isinstance(entry.get("event"), str):
             out.append(entry)
@@ -74,7 +74,11 @@ def break_due(runs_since: int, every: int) -> bool:
 
 def notes_of(events: list[dict], last: int = 50) -> list[tuple[str, str]]:
     """(time, text) of the last `last` operator notes."""
-    notes = [(str(e.get("time", "")), str(e.get("text", ""))) for e in events if e["event"] == "operator_note"]
+    notes = [
+        (str(e.get("time", ""))[:40], str(e.get("text", ""))[:MAX_NOTE_CHARS])
+        for e in events
+        if e["event"] == "operator_note"
+    ]
     return notes[-last:]
 
 
@@ -155,7 +159,7 @@ def load_details(session_dir: Path) -> dict:
         raise HoexpError(f"{path} is {path.stat().st_size} bytes (at most 262144)")
     try:
         data = json.loads(path.read_text(encoding="utf-8"))
-    except ValueError as exc:
+    except (ValueError, RecursionError) as exc:
         raise HoexpError(f"{path} is not JSON: {exc}") from None
     if not isinstance(data, dict):
         raise HoexpError(f"{path} is not a JSON object")

@@ -22,7 +22,13 @@ def _text(v, limit: int = MAX_TEXT) -> str | None:
 
 
 def _num(v) -> float | None:
-    return float(v) if isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) else None
+    """A finite number, or None (an int too large for a float, e.g. 10**400, is None too)."""
+    if not isinstance(v, int | float) or isinstance(v, bool):
+        return None
+    try:
+        return float(v) if math.isfinite(v) else None
+    except OverflowError:
+        return None
 
 
 def check_status(msg) -> dict | None:

@@ -63,6 +63,14 @@ class OwnedProcess:
             time.sleep(0.05)
         return True
 
+    def _token_within(self, seconds: float) -> bool:
+        deadline = time.monotonic() + seconds
+        while not self.is_alive():
+            if time.monotonic() > deadline:
+                return False
+            time.sleep(0.05)
+        return True
+
     def ensure(self, timeout_s: float = 20.0) -> None:
         """Make sure the process is alive: use the one holding the token, else start it here.
 
@@ -74,12 +82,12 @@ class OwnedProcess:
         FaultError
             When the process started here exits or does not hold its token within `timeout_s`.
         """
-        if self.started_here and self.is_alive():
-            return
-        if self._wait_alive(time.monotonic() + _GRACE_S) and self.proc is None:
-            return  # one runs already (by hand, or elsewhere on the lab network)
+        if self.is_alive() or self._token_within(_GRACE_S):
+            return  # ours, or one that runs already (by hand, or elsewhere on the lab network)
+        if self.started_here:  # ours runs but holds no token (hung): replace it, never run two
+            self.stop()
         if os.environ.get("HOEXP_ZENOH_CONFIG"):  # a lab network: it runs on its own machine
-            if self._wait_alive(time.monotonic() + timeout_s):
+            if self._token_within(timeout_s):
                 return
             raise HoexpError(
                 f"no {self.name} on the network holds {self.token_key}; start `hoexp {self.name} PLAN "

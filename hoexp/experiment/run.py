@@ -187,13 +187,15 @@ def execute_run(
     platform.reset(monitor=spec.plan.conditions[spec.condition].has_motion)  # watch it only when it moves
     status, reason, recording_error = "completed", "", ""
     raw = RunWriter(path, spec.info(), tick_rate_hz=spec.plan.timing.tick_rate_hz, flush_interval_s=flush_interval_s)
-    # Real time: encoding and writing go to a thread, and the GIL is handed over often.
-    writer = ThreadedWriter(raw) if realtime else raw
+    writer = raw
     switch = sys.getswitchinterval()
-    if realtime:
-        sys.setswitchinterval(0.0005)
-        _pause_gc()
+    gc_paused = False
     try:
+        if realtime:  # encoding and writing go to a thread, the GIL is handed over often, no GC pauses
+            writer = ThreadedWriter(raw)
+            sys.setswitchinterval(0.0005)
+            gc_paused = True  # before the call: an interrupt inside it must still resume the collector
+            _pause_gc()
         writer.write_event(
             0.0,
             "run_start",
@@ -234,7 +236,7 @@ def execute_run(
         _end(writer, sink, loop, status, reason, clock, end_details)
     finally:
         sys.setswitchinterval(switch)
-        if realtime:
+        if gc_paused:
             _resume_gc()
         writer.close()
     ticks = sink.ticks
@@ -254,9 +256,9 @@ def _pause_gc() -> None:
     the process (zenoh, numpy, the recording) and holds the GIL meanwhile. Objects alive now are
     frozen out of later collections; reference counting still frees everything without cycles, and
     the cycles wait for :func:`_resume_gc`."""
+    gc.disable()  # first: a collection started now would be the pause this avoids, at a worse time
     gc.collect()
     gc.freeze()
-    gc.disable()
 
 
 def _resume_gc() -> None:

@@ -176,8 +176,11 @@ def skipped_slots(folder: Path) -> dict[tuple[str, int], str]:
         if parsed is None or parsed[2] != 1:
             continue
         try:
-            reason = json.loads(path.read_text(encoding="utf-8")[:4096]).get("reason", "")
-        except (OSError, ValueError, AttributeError):
+            if path.is_symlink():
+                raise ValueError("a link")
+            with open(path, encoding="utf-8") as fh:
+                reason = json.loads(fh.read(4096)).get("reason", "")
+        except (OSError, ValueError, AttributeError, RecursionError):
             reason = "(unreadable skip note)"
         out[(parsed[0], parsed[1])] = str(reason)[:MAX_REASON_CHARS]
     return out
@@ -208,10 +211,16 @@ def skip_slot(plan: Plan, subject: str, recordings: Path, nxt: NextRun, reason: 
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / f"{run_id(nxt.kind, nxt.index, 1)}{SKIP_SUFFIX}"
     tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(
-        json.dumps({"reason": reason, "time": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "kind": nxt.kind}), encoding="utf-8"
-    )
-    os.replace(tmp, path)
+    note = json.dumps({"reason": reason, "time": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "kind": nxt.kind})
+    try:
+        with open(tmp, "w", encoding="utf-8") as fh:
+            fh.write(note)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except OSError as err:
+        tmp.unlink(missing_ok=True)
+        raise RecordingFault(f"cannot write the skip note {path}: {err.strerror or err}") from None
     return path
 
 

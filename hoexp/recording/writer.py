@@ -249,7 +249,7 @@ class RunWriter:
         if self.failure is not None:
             raise self.failure
         if self._closed:
-            raise RecordingError(f"recording {self.path} is closed; cannot write a display frame")
+            raise RecordingFault(f"recording {self.path} is closed; cannot write a display frame")
         ns = int(frame["flip_ns"])
         data = DisplayFrameMsg(**frame).SerializeToString()
         try:
@@ -347,7 +347,7 @@ class RunWriter:
         """Remember the first failed write: from now on no tick is written, events wait for close()."""
         if self.failure is None:
             at = "before the first tick" if self.last_t is None else f"after t = {self.last_t:.2f} s"
-            self.failure = RecordingError(
+            self.failure = RecordingFault(
                 f"cannot write recording {self.path}: {err.strerror or err} (the recording stopped {at})"
             )
         return self.failure

@@ -26,6 +26,10 @@ from hoexp.station.transport import declare_publisher, encoding_problem, key, pu
 __all__ = ["SessionDisplay"]
 
 
+MAX_FRAMES_PER_RUN = 200_000
+"""Frame reports recorded per run at most (a 360 Hz display for over 9 minutes); more are dropped."""
+
+
 class SessionDisplay:
     """Publishes a run's screens and values to the display process and records its frames.
 
@@ -42,8 +46,9 @@ class SessionDisplay:
         self.session, self.station = session, station
         self._screen_key = key(station, "display", "screen")
         self._frame_key = key(station, "display", "frame")
+        self._values_key = key(station, "display", "values")
         self._values = declare_publisher(
-            session, key(station, "display", "values"), express=True, congestion_control=zenoh.CongestionControl.DROP
+            session, self._values_key, express=True, congestion_control=zenoh.CongestionControl.DROP
         )
         self._put = self._values.put
         self._pack = VALUES.pack
@@ -76,6 +81,9 @@ class SessionDisplay:
             f = unpack_frame(sample.payload.to_bytes())
         except ValueError as exc:
             self.drops(self._frame_key, str(exc))
+            return
+        if len(self.frames["frame"]) >= MAX_FRAMES_PER_RUN:  # a flood: bounded memory and writer queue
+            self.drops(self._frame_key, f"more than {MAX_FRAMES_PER_RUN} frame reports in one run")
             return
         for name in self.frames:
             self.frames[name].append(getattr(f, name))
@@ -114,8 +122,14 @@ class SessionDisplay:
         publish_json(self.session, self._screen_key, dict(screen=screen, **fields))
 
     def put_values(self, s) -> None:
-        """Put one tick's display values (a scalar TickSample); never blocks (dropped under congestion)."""
-        self._put(self._pack(s.k, s.t, s.e, s.f_t, s.x, self._now_ns()))
+        """Put one tick's display values (a scalar TickSample); never blocks (dropped under congestion).
+
+        A put that fails (the zenoh session closing, the router gone) is counted, not raised into
+        the tick; the display's liveliness token decides whether the run can go on."""
+        try:
+            self._put(self._pack(s.k, s.t, s.e, s.f_t, s.x, self._now_ns()))
+        except Exception as exc:  # noqa: BLE001 - zenoh's errors are not one class
+            self.drops(self._values_key, f"put failed: {type(exc).__name__}: {exc}")
 
     def attach(self, writer) -> None:
         """Record frame reports into `writer` (``write_frame``; a ThreadedWriter queues them) from now on."""

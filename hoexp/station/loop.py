@@ -86,7 +86,15 @@ class StatusPublisher:
     live trace, and the overruns so far (ticks that started more than a tick period late)."""
 
     def __init__(
-        self, zsession, station: str, run_id: str, condition: str, link=None, every: int = 20, dt_s: float = 0.01
+        self,
+        zsession,
+        station: str,
+        run_id: str,
+        condition: str,
+        link=None,
+        every: int = 20,
+        dt_s: float = 0.01,
+        period_s: float | None = None,
     ):
         from collections import deque
 
@@ -95,6 +103,8 @@ class StatusPublisher:
         self.pub = declare_publisher(zsession, key(station, "loop", "status")) if zsession else None
         self._json = json_bytes
         self.run_id, self.condition, self.link, self.every, self.dt_s = run_id, condition, link, every, dt_s
+        self.period_s = dt_s if period_s is None else period_s
+        """Wall-clock tick period (dt / speed): a tick later than this is an overrun, as in the recording."""
         self.max_late = 0.0
         self.overruns = 0
         self.trace: deque = deque(maxlen=TRACE_LEN)
@@ -104,7 +114,7 @@ class StatusPublisher:
 
     def __call__(self, s) -> None:
         self.max_late = max(self.max_late, s.tick_lateness)
-        if s.tick_lateness > self.dt_s:
+        if s.tick_lateness > self.period_s:
             self.overruns += 1
         if s.k % TRACE_EVERY == 0:
             self.trace.append(round(float(s.e), 4))
@@ -230,33 +240,37 @@ def _run_one(plan, text, sha, subject, nxt, recordings, opts, zsession, log, mak
         extra={"pilot": opts.pilot, "f_n": f_n, "platform": opts.platform, "station": opts.station},
     )
     path = run_folder(recordings, plan.name, subject, nxt.condition) / f"{spec.run_id}.mcap"
-    status = StatusPublisher(zsession, opts.station, spec.run_id, nxt.condition, link, dt_s=plan.timing.dt_s)
+    period_s = plan.timing.dt_s / opts.speed if opts.clock == "realtime" else float("inf")  # as the recording counts
+    status = StatusPublisher(
+        zsession, opts.station, spec.run_id, nxt.condition, link, dt_s=plan.timing.dt_s, period_s=period_s
+    )
     if make_live is not None:
         status.live = make_live(spec)
     render = None
-    if screen is not None:
-        status.session_display = screen
-        look = dict(display=plan.conditions[nxt.condition].display, full_scale_deg=plan.display.full_scale_deg)
-        countdown = dict(title="Get ready", subtitle=f"{nxt.condition}: {nxt.kind} run {nxt.index}")
-        screen.show("countdown", seconds=opts.countdown_s, **countdown, **look)
-        time.sleep(opts.countdown_s)
-        screen.show("tracking", **look)
-    if mode == "window":
-        from hoexp.station.pfd import PrimaryFlightDisplay, open_window
-        from hoexp.station.pfd_render import RenderLoop
-
-        pfd = PrimaryFlightDisplay.for_condition(plan, nxt.condition, surface=open_window())
-        render = RenderLoop(pfd).start()
-        status.display = render
-        render.show_countdown(opts.countdown_s, f"{nxt.condition}: {nxt.kind} run {nxt.index}")
-        time.sleep(opts.countdown_s)
-        render.show_tracking()
-    # SIGTERM from the console ends the run like Ctrl-C: the file is closed and marked aborted.
+    # SIGTERM from the console ends the run like Ctrl-C: the file is closed and marked aborted
+    # (also during the countdown: the display then shows the aborted run's feedback, not "Get ready").
     previous = signal.signal(signal.SIGTERM, _interrupt)
     result = None
     try:
         if ABORTED.is_set():  # asked to stop while starting (the interrupt itself may have been swallowed)
             raise KeyboardInterrupt
+        look = dict(display=plan.conditions[nxt.condition].display, full_scale_deg=plan.display.full_scale_deg)
+        if screen is not None:
+            status.session_display = screen
+            countdown = dict(title="Get ready", subtitle=f"{nxt.condition}: {nxt.kind} run {nxt.index}")
+            screen.show("countdown", seconds=opts.countdown_s, **countdown, **look)
+            time.sleep(opts.countdown_s)
+            screen.show("tracking", **look)
+        if mode == "window":
+            from hoexp.station.pfd import PrimaryFlightDisplay, open_window
+            from hoexp.station.pfd_render import RenderLoop
+
+            pfd = PrimaryFlightDisplay.for_condition(plan, nxt.condition, surface=open_window())
+            render = RenderLoop(pfd).start()
+            status.display = render
+            render.show_countdown(opts.countdown_s, f"{nxt.condition}: {nxt.kind} run {nxt.index}")
+            time.sleep(opts.countdown_s)
+            render.show_tracking()
         hooks = {}
         if screen is not None:
             hooks = dict(on_start=screen.attach, end_details=lambda: {"display_frames": screen.detach()})
@@ -264,29 +278,14 @@ def _run_one(plan, text, sha, subject, nxt, recordings, opts, zsession, log, mak
     except KeyboardInterrupt:
         result = None
     finally:
-        signal.signal(signal.SIGTERM, previous)
-        if render is not None:
-            if result is not None:  # the participant's feedback: this run's RMS and the trend
-                from hoexp.experiment.session import session_progress
-
-                history = finite(rms_history(session_progress(plan, subject, recordings)[0], nxt.condition))
-                render.show_feedback(result.rms_e_deg, f"{nxt.condition} {nxt.kind} {nxt.index}", history)
-                time.sleep(opts.countdown_s)
-            render.stop()
-        if screen is not None:
-            figures = screen.detach()
-            history = finite(rms_history(_progress(plan, subject, recordings), nxt.condition))
-            rms = result.rms_e_deg if result is not None else float("nan")
-            if history and np.isfinite(rms) and abs(history[-1] - rms) < 1e-9:
-                history = history[:-1]  # this run, already counted in the session's progress
-            screen.show(
-                "feedback",
-                title=f"{nxt.condition} {nxt.kind} {nxt.index}",
-                seconds=opts.countdown_s,
-                rms_e_deg=rms if np.isfinite(rms) else None,
-                history=history[-100:],
-            )
-            screen.close()
+        # The run is over (recorded, or aborted): a SIGTERM from now on must not turn its result into
+        # "aborted before the run began"; the handler before the run is put back at the end.
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        figures = screen.detach() if screen is not None else None
+        try:
+            _feedback(render, screen, result, plan, subject, recordings, nxt, opts)
+        except Exception as exc:  # noqa: BLE001 - the recorded result matters more than the feedback screen
+            log(f"feedback screen failed: {type(exc).__name__}: {exc}")
         if link is not None:
             link.close()
         if status.live is not None:
@@ -307,7 +306,38 @@ def _run_one(plan, text, sha, subject, nxt, recordings, opts, zsession, log, mak
 
         publish_json(zsession, key(opts.station, "recording", "closed"), out)
         publish_json(zsession, key(opts.station, "loop", "status"), dict(state="idle", last=out))
+    signal.signal(signal.SIGTERM, previous)
     return out
+
+
+def _feedback(render, screen, result, plan, subject, recordings, nxt, opts) -> None:
+    """The participant's feedback after a run (this run's RMS and the condition's trend), then the
+    window of a ``--display window`` run closed and the session display let go."""
+    if render is not None:
+        try:
+            if result is not None:
+                from hoexp.experiment.session import session_progress
+
+                history = finite(rms_history(session_progress(plan, subject, recordings)[0], nxt.condition))
+                render.show_feedback(result.rms_e_deg, f"{nxt.condition} {nxt.kind} {nxt.index}", history)
+                time.sleep(opts.countdown_s)
+        finally:
+            render.stop()
+    if screen is not None:
+        try:
+            history = finite(rms_history(_progress(plan, subject, recordings), nxt.condition))
+            rms = result.rms_e_deg if result is not None else float("nan")
+            if history and np.isfinite(rms) and abs(history[-1] - rms) < 1e-9:
+                history = history[:-1]  # this run, already counted in the session's progress
+            screen.show(
+                "feedback",
+                title=f"{nxt.condition} {nxt.kind} {nxt.index}",
+                seconds=opts.countdown_s,
+                rms_e_deg=rms if np.isfinite(rms) else None,
+                history=history[-100:],
+            )
+        finally:
+            screen.close()
 
 
 def _progress(plan, subject, recordings):
