@@ -149,3 +149,9 @@ def test_the_plan_s_break_schedule_is_optional_and_validated(tmp_path, smoke_pla
             load_plan(path)
     path.write_text(yaml.safe_dump({**data, "session": {"break_every_runs": 0}}))
     assert load_plan(path).session.break_every_runs == 0
+
+
+def test_numbers_too_large_for_a_float_are_dropped_not_raised():
+    from hoexp.console.live import _num
+
+    assert _num(10**400) is None and _num(float("nan")) is None and _num(True) is None and _num(2) == 2.0
