@@ -295,7 +295,7 @@ class ConsoleController:
         line = next((ln for ln in reversed(out.splitlines()) if ln.startswith("{")), None)
         nxt, aborted = self.current, self._abort_reason
         code = self.loop_proc.returncode
-        if line is None and (aborted is None or code not in (0, ExitStatus.INTERRUPTED)):
+        if line is None and aborted is None:  # with an abort pending, any end without a result is that abort
             msg = (err.strip().splitlines() or ["no output"])[-1]
             self.last, self.status = None, {"state": "idle"}
             refused = code in (ExitStatus.USAGE, ExitStatus.REFUSED)

@@ -87,7 +87,9 @@ def test_an_abort_while_the_loop_process_starts_is_an_abort(tmp_path):
         ctl.close()
     events = _journal(ctl.session_dir)
     ends = [e for e in events if e["event"] == "run_end"]
-    assert [e["status"] for e in ends] == ["aborted", "aborted"] and not {"run_failed", "run_refused"} & set(events)
+    assert [e["status"] for e in ends] == ["aborted", "aborted"] and not {"run_failed", "run_refused"} & {
+        e["event"] for e in events
+    }
 
 
 def test_end_of_session_and_a_refused_skip_are_shown_and_journaled(tmp_path):
