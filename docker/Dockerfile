@@ -9,14 +9,15 @@ ENV PYTHONDONTWRITEBYTECODE=1 PYTHONUNBUFFERED=1 \
 RUN useradd --create-home --uid 1000 hoexp
 WORKDIR /opt/hoexp
 COPY requirements ./requirements
-# The tested install: every dependency from the lock (hashes checked), then hoexp as a wheel
-# (the shipped plans travel as package data) without resolving anything.
-RUN pip install --no-cache-dir -r requirements/lock.txt
+# The tested install: exactly the lock's files (hashes checked, wheels only, no resolver decision:
+# README "Set up and run"), then hoexp as a wheel (the shipped plans travel as package data)
+# without resolving anything, then pip check.
+RUN pip install --no-cache-dir --no-deps --require-hashes --only-binary :all: -r requirements/lock.txt
 COPY pyproject.toml README.md LICENSE ./
 COPY hoexp ./hoexp
 COPY apps ./apps
 COPY experiment_plans ./experiment_plans
-RUN pip install --no-cache-dir --no-deps --no-build-isolation . && mkdir -p /data/recordings /data/reports \
+RUN pip install --no-cache-dir --no-deps --no-build-isolation . && pip check && mkdir -p /data/recordings /data/reports \
     && chown -R hoexp /data
 USER hoexp
 VOLUME ["/data"]

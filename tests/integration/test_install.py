@@ -67,11 +67,15 @@ def test_wheel_with_core_lock_runs_demo_outside_the_source_tree(tmp_path):
     (wheel,) = dist.glob("hoexp-*.whl")
     venv = tmp_path / "venv"
     subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True)
-    pip = [str(venv / "bin" / "python"), "-m", "pip", "install", "-q"]
-    rc, log = _run(pip + ["-r", str(ROOT / "requirements/core.txt")], tmp_path, env)
+    pip = [str(venv / "bin" / "python"), "-m", "pip", "install", "-q", "--no-deps"]
+    # the README's core install: the lock's files only (no resolver decision), the wheel, pip check
+    core = ["--require-hashes", "--only-binary", ":all:", "-r", str(ROOT / "requirements/core.txt")]
+    rc, log = _run(pip + core, tmp_path, env)
     assert rc == 0, log
-    rc, log = _run(pip + ["--no-deps", str(wheel)], tmp_path, env)
+    rc, log = _run(pip + [str(wheel)], tmp_path, env)
     assert rc == 0, log
+    rc, log = _run([str(venv / "bin" / "python"), "-m", "pip", "check"], tmp_path, env)
+    assert rc == 0 and "No broken requirements found" in log, log  # core.txt is complete for the wheel
     hoexp = str(venv / "bin" / "hoexp")
     work = tmp_path / "elsewhere"
     work.mkdir()

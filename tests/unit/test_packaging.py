@@ -5,6 +5,7 @@ commands import."""
 
 from __future__ import annotations
 
+import re
 import tomllib
 from pathlib import Path
 
@@ -63,6 +64,50 @@ def test_locks_pin_every_package_with_hashes_and_agree():
         assert name in full
     for name in ("rerun-sdk", "eclipse-zenoh", "textual", "pygame", "dask", "distributed"):
         assert name not in core, f"{name} is an optional part, not core"
+
+
+def _readme_install_steps() -> list[str]:
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    lines = [ln.strip() for ln in text.splitlines() if ln.startswith("    python3 -m venv .venv &&")]
+    assert len(lines) == 2, lines  # run the main job; run the tests
+    steps = [[s.strip() for s in ln.split("&&")][:-1] for ln in lines]
+    assert steps[0] == steps[1], "the README's two commands install the same way"
+    return steps[0]
+
+
+def test_readme_install_leaves_pip_no_resolver_decision():
+    steps = _readme_install_steps()
+    lock_step = next(s for s in steps if "requirements/lock.txt" in s)
+    for flag in ("--no-deps", "--require-hashes", "--only-binary :all:"):
+        assert flag in lock_step, (flag, lock_step)
+    assert all("--no-deps" in s for s in steps if " install " in s), steps
+    assert steps[-1] == ".venv/bin/pip check", steps
+
+
+def test_ci_installs_as_the_readme_says():
+    ci = [
+        ln for ln in (ROOT / ".ci/run").read_text(encoding="utf-8").splitlines() if ln.startswith((".venv/", "python3"))
+    ]
+    readme = _readme_install_steps()
+    assert [ln.replace(" -q", "") for ln in ci[: len(readme)]] == readme
+    assert ci[len(readme)].startswith(".venv/bin/python -m pytest -q")
+
+
+def test_docker_installs_the_lock_without_resolving():
+    runs = [ln for ln in (ROOT / "docker/Dockerfile").read_text(encoding="utf-8").splitlines() if "pip install" in ln]
+    assert len(runs) == 2 and all("--no-deps" in ln for ln in runs), runs
+    assert "--require-hashes --only-binary :all: -r requirements/lock.txt" in runs[0]
+    assert "pip check" in runs[1]
+
+
+def test_the_lock_keeps_extras():
+    """textual requires markdown-it-py[linkify]: the lock says so (uv's --no-strip-extras), so it is a
+    faithful resolution for a tool that resolves, and lock.sh keeps writing it that way."""
+    text = (ROOT / "requirements/lock.txt").read_text(encoding="utf-8")
+    assert re.search(r"^markdown-it-py\[linkify\]==", text, re.M)
+    assert "--no-strip-extras" in (ROOT / "requirements/lock.sh").read_text(encoding="utf-8")
+    pip = _pins(ROOT / "requirements/pip.txt")
+    assert set(pip) == {"pip"} and len(pip["pip"]) == 1
 
 
 def test_rerun_sdk_is_bounded_to_one_minor_release():
