@@ -144,9 +144,11 @@ class DisplayProcess:
             return True
         return False
 
-    def draw_frame(self) -> Frame:
-        """Draw and flip one frame of the current screen; returns its report."""
-        t0 = time.perf_counter()
+    def draw_frame(self, now: float | None = None) -> Frame:
+        """Draw and flip one frame of the current screen; returns its report. `now`: the frame's
+        time on the perf_counter clock (default: the clock; tests pass their own)."""
+        start = time.perf_counter()
+        t0 = start if now is None else now
         changed = self._take_screen(t0)
         s = self.screen
         pfd = self._pfd(s.display, s.full_scale_deg)
@@ -164,15 +166,13 @@ class DisplayProcess:
             rms = math.nan if s.rms_e_deg is None else s.rms_e_deg
             history = [math.nan if h is None else h for h in s.history]
             pfd.draw_feedback(rms, s.title, history)
-        elif s.screen == "break":
-            left = max(self.until - t0, 0.0) if s.seconds is not None else 0.0
-            minutes, seconds = divmod(math.ceil(left), 60)
-            pfd.draw_message(s.title or "Break", s.subtitle or f"{minutes}:{seconds:02d} left")
+        elif s.screen == "break":  # the time left counts down whatever the subtitle says
+            pfd.draw_break(max(self.until - t0, 0.0) if s.seconds is not None else None, s.title or "Break", s.subtitle)
         else:
             pfd.draw_message(s.title or WAITING["title"], s.subtitle)
         self.pygame.display.flip()
         flip_ns = time.time_ns()
-        report = Frame(self.frames, k, flip_ns, published, (time.perf_counter() - t0) * 1e3, self.period_s * 1e3)
+        report = Frame(self.frames, k, flip_ns, published, (time.perf_counter() - start) * 1e3, self.period_s * 1e3)
         self._frame_pub.put(FRAME.pack(*report))
         self.frames += 1
         if changed:

@@ -54,6 +54,13 @@ def _scalar(value) -> float:
     return float(np.asarray(value, float).reshape(-1)[0])
 
 
+def break_left_text(seconds_left: float) -> str:
+    """The time left of a break as m:ss, rounded up to whole seconds (89.2 s: '1:30', 0: '0:00')."""
+    left = max(0, math.ceil(seconds_left - 1e-9)) if math.isfinite(seconds_left) else 0
+    minutes, seconds = divmod(left, 60)
+    return f"{minutes}:{seconds:02d}"
+
+
 class PrimaryFlightDisplay:
     """Draws the tracking display and the between-run screens onto a pygame Surface.
 
@@ -231,6 +238,19 @@ class PrimaryFlightDisplay:
         self._centred(title, round(h / 12), round(0.25 * h), GREY)
         n = max(0, math.ceil(seconds_left - 1e-9))
         return self._centred(str(n), round(h / 2.5), round(0.57 * h), YELLOW)
+
+    def draw_break(self, seconds_left: float | None, title: str = "Break", subtitle: str = "") -> pygame.Rect | None:
+        """A break: the title, the time left as m:ss (rounded up to whole seconds) in large
+        digits and the subtitle below; returns the time's rectangle (None: no time given)."""
+        w, h = self.size
+        self.surface.fill(BLACK)
+        self._centred(title, round(h / 8), round(0.28 * h))
+        rect = None
+        if seconds_left is not None:
+            rect = self._centred(break_left_text(seconds_left), round(h / 4), round(0.52 * h), YELLOW)
+        if subtitle:
+            self._centred(subtitle, round(h / 17), round(0.74 * h), GREY)
+        return rect
 
     def draw_feedback(self, rms_e_deg: float, run_label: str, history=()) -> pygame.Rect:
         """RMS error of the run just done, with the earlier runs of this condition as bars.

@@ -141,3 +141,40 @@ def test_a_display_that_dies_mid_run_makes_the_run_invalid(tmp_path):
     result = json.loads(out.strip().splitlines()[-1])
     assert result["status"] == "invalid" and "display process (hoexp display) vanished" in result["reason"]
     assert read_run(result["path"]).end_event["status"] == "invalid"
+
+
+def test_the_break_screen_counts_down_whatever_its_subtitle(tmp_path):
+    """The console's break message (with a subtitle) on a real DisplayProcess and zenoh session: the
+    frames drawn 61.5 s apart show 1:30 and then 0:29 left, as PrimaryFlightDisplay draws them."""
+    import pygame
+
+    from hoexp.plan.window import WindowSettings
+    from hoexp.station.display_process import DisplayProcess
+    from hoexp.station.pfd import PrimaryFlightDisplay
+    from hoexp.station.transport import open_session
+
+    session = open_session(f"tcp/127.0.0.1:{free_port()}")
+    display = DisplayProcess(session, "lab", WindowSettings(size_px=(640, 480)), log=lambda line: None)
+    try:
+        subtitle = "relax; the next run starts after the break"  # what ConsoleController.start_break sends
+        message = {"screen": "break", "title": "Break", "subtitle": subtitle, "seconds": 90}
+        session.put("hoexp/lab/display/screen", json.dumps(message))
+        deadline = time.monotonic() + 10
+        while (display._pending is None or display._pending.screen != "break") and time.monotonic() < deadline:
+            display.draw_frame()
+            time.sleep(0.02)
+        frames = []
+        for now in (1000.0, 1061.5):
+            assert display.draw_frame(now=now).k == -1
+            frames.append(pygame.surfarray.array3d(display.surface).copy())
+        assert display.screen.screen == "break"
+        reference = PrimaryFlightDisplay("compensatory", 10.0, size=(640, 480))
+        for frame, left in zip(frames, (90.0, 28.5)):
+            reference.draw_break(left, "Break", subtitle)
+            assert np.array_equal(frame, pygame.surfarray.array3d(reference.surface)), left
+        assert not np.array_equal(frames[0], frames[1])
+        display.draw_frame(now=1091.0)  # the break is over: back to waiting by itself
+        assert display.screen.screen == "waiting"
+    finally:
+        display.close()
+        session.close()

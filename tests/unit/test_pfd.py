@@ -251,3 +251,21 @@ def test_bad_arguments():
         PrimaryFlightDisplay("head-up", FS)
     with pytest.raises(ValueError, match="full_scale"):
         PrimaryFlightDisplay("pursuit", 0.0)
+
+
+def test_break_screen_counts_down_in_minutes_and_seconds(comp):
+    from hoexp.station.pfd import break_left_text
+
+    assert [break_left_text(s) for s in (300, 299.2, 61, 60, 59.01, 0.2, 0, -3)] == [
+        "5:00", "5:00", "1:01", "1:00", "1:00", "0:01", "0:00", "0:00",
+    ]  # fmt: skip
+    at_90 = comp.draw_break(90.0, "Break", "relax; the next run starts after the break")
+    a = pixels(comp).copy()
+    at_29 = comp.draw_break(28.5, "Break", "relax; the next run starts after the break")
+    b = pixels(comp)
+    assert non_black(comp, at_90) > 200 and non_black(comp, at_29) > 200
+    # the title and subtitle stay, only the time changes
+    assert np.array_equal(a[: at_90.top], b[: at_90.top]) and np.array_equal(a[at_90.bottom :], b[at_90.bottom :])
+    assert not np.array_equal(a, b)
+    assert np.all(a[at_90.top : at_90.bottom] == np.array(YELLOW, np.uint8), axis=-1).sum() > 500
+    assert comp.draw_break(None, "Break") is None  # no time given: no countdown
