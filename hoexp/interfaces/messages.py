@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, RootModel, TypeAdapter
+from pydantic import BaseModel, ConfigDict, Field, RootModel, TypeAdapter, model_validator
 
 __all__ = [
     "MESSAGES",
@@ -55,6 +55,9 @@ MAX_HISTORY = 100
 
 Text = Annotated[str, Field(max_length=MAX_TEXT)]
 Degrees = Annotated[float, Field(ge=-1e6, le=1e6, allow_inf_nan=False)]
+MAX_LABEL = 8
+"""Longest label of a feedback bar, characters."""
+Label = Annotated[str, Field(max_length=MAX_LABEL)]
 
 
 class DisplayScreen(_Message):
@@ -85,6 +88,20 @@ class DisplayScreen(_Message):
     history: list[Degrees | None] = Field(
         default_factory=list, max_length=MAX_HISTORY, description="feedback: earlier RMS errors, deg, oldest first"
     )
+    history_labels: list[Label] = Field(
+        default_factory=list,
+        max_length=MAX_HISTORY,
+        description="feedback: the label of each history bar (T1, T2: training; M1: measurement), one per "
+        "history value; empty (older senders): the bars are numbered 1, 2, ...",
+    )
+
+    @model_validator(mode="after")
+    def _one_label_per_bar(self):
+        if self.history_labels and len(self.history_labels) != len(self.history):
+            raise ValueError(
+                f"history_labels has {len(self.history_labels)} labels for {len(self.history)} history values"
+            )
+        return self
 
 
 class DisplayFigures(_Message):

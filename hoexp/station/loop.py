@@ -318,26 +318,34 @@ def _feedback(render, screen, result, plan, subject, recordings, nxt, opts) -> N
             if result is not None:
                 from hoexp.experiment.session import session_progress
 
-                history = finite(rms_history(session_progress(plan, subject, recordings)[0], nxt.condition))
-                render.show_feedback(result.rms_e_deg, f"{nxt.condition} {nxt.kind} {nxt.index}", history)
+                history = _earlier(rms_history(session_progress(plan, subject, recordings)[0], nxt.condition), result)
+                values, labels = [v for _, v in history], [label for label, _ in history]
+                render.show_feedback(result.rms_e_deg, f"{nxt.condition} {nxt.kind} {nxt.index}", values, labels)
                 time.sleep(opts.countdown_s)
         finally:
             render.stop()
     if screen is not None:
         try:
-            history = finite(rms_history(_progress(plan, subject, recordings), nxt.condition))
+            history = _earlier(rms_history(_progress(plan, subject, recordings), nxt.condition), result)
             rms = result.rms_e_deg if result is not None else float("nan")
-            if history and np.isfinite(rms) and abs(history[-1] - rms) < 1e-9:
-                history = history[:-1]  # this run, already counted in the session's progress
             screen.show(
                 "feedback",
                 title=f"{nxt.condition} {nxt.kind} {nxt.index}",
                 seconds=opts.countdown_s,
                 rms_e_deg=rms if np.isfinite(rms) else None,
-                history=history[-100:],
+                history=[v for _, v in history[-100:]],
+                history_labels=[label for label, _ in history[-100:]],
             )
         finally:
             screen.close()
+
+
+def _earlier(history, result):
+    """`history` without this run (already counted in the session's progress if it completed)."""
+    rms = result.rms_e_deg if result is not None else float("nan")
+    if history and np.isfinite(rms) and abs(history[-1][1] - rms) < 1e-9:
+        return history[:-1]
+    return history
 
 
 def _progress(plan, subject, recordings):
@@ -346,12 +354,13 @@ def _progress(plan, subject, recordings):
     return session_progress(plan, subject, recordings)[0]
 
 
-def rms_history(progress, condition: str) -> list[float]:
+def rms_history(progress, condition: str) -> list[tuple[str, float]]:
+    """(label, RMS error) of the condition's completed runs with a finite RMS, training first:
+    T1, T2, ..., then M1, M2, ... (the feedback screen's bars)."""
     for p in progress:
         if p.condition == condition:
-            return p.training_rms + p.measurement_rms
+            runs = [(f"T{i}", v) for i, v in enumerate(p.training_rms, 1)]
+            runs += [(f"M{i}", v) for i, v in enumerate(p.measurement_rms, 1)]
+            return [(label, float(v)) for label, v in runs if np.isfinite(v)]
     return []
 
-
-def finite(values) -> list[float]:
-    return [float(v) for v in values if np.isfinite(v)]

@@ -252,7 +252,7 @@ class PrimaryFlightDisplay:
             self._centred(subtitle, round(h / 17), round(0.74 * h), GREY)
         return rect
 
-    def draw_feedback(self, rms_e_deg: float, run_label: str, history=()) -> pygame.Rect:
+    def draw_feedback(self, rms_e_deg: float, run_label: str, history=(), labels=()) -> pygame.Rect:
         """RMS error of the run just done, with the earlier runs of this condition as bars.
 
         Parameters
@@ -263,6 +263,9 @@ class PrimaryFlightDisplay:
             Shown as the title, e.g. ``"C1 - training run 3"``.
         history : sequence of float
             RMS errors of the previous runs of this condition, oldest first.
+        labels : sequence of str
+            The bar of each earlier run, e.g. ``T1``, ``T2``, ``M1`` (training, measurement); without
+            one label per value the bars are numbered 1, 2, ... The run just done is ``now``.
 
         Returns
         -------
@@ -276,6 +279,8 @@ class PrimaryFlightDisplay:
         rms_text = f"RMS error  {rms_e_deg:.2f} deg" if good else "run ended early: no score"
         rect = self._centred(rms_text, round(h / 9), round(0.24 * h), GREEN if good else YELLOW)
         values = [float(v) for v in history] + [float(rms_e_deg)]
+        names = [str(label) for label in labels] if len(labels) == len(values) - 1 else []
+        names = (names or [str(i + 1) for i in range(len(values) - 1)]) + ["now"]
         finite = [v for v in values if math.isfinite(v)]
         if len(values) < 2 or not finite:
             return rect
@@ -302,7 +307,7 @@ class PrimaryFlightDisplay:
                 pygame.draw.rect(self.surface, color, (cx - slot // 3, bottom - bar, 2 * (slot // 3), bar))
                 img = self.text(f"{v:.2f}", small, color)
                 self.surface.blit(img, img.get_rect(midbottom=(cx, bottom - bar - 4)))
-            img = self.text("now" if last else str(i + 1), small, GREY)
+            img = self.text(names[i], small, GREY)
             self.surface.blit(img, img.get_rect(midtop=(cx, bottom + 6)))
         pygame.draw.line(self.surface, GREY, (x0, bottom), (x0 + slot * len(values), bottom), 1)
         return rect

@@ -70,8 +70,8 @@ class RenderLoop:
         """Count down from `seconds` (wall time from now)."""
         self._screen = ("countdown", time.perf_counter() + seconds, title)
 
-    def show_feedback(self, rms_e_deg: float, run_label: str, history=()) -> None:
-        self._screen = ("feedback", rms_e_deg, run_label, tuple(history))
+    def show_feedback(self, rms_e_deg: float, run_label: str, history=(), labels=()) -> None:
+        self._screen = ("feedback", rms_e_deg, run_label, tuple(history), tuple(labels))
 
     def draw_once(self) -> None:
         """Draw the current screen once (what the thread does each frame)."""

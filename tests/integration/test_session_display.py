@@ -104,6 +104,9 @@ def test_one_display_process_serves_two_runs_and_their_recordings_hold_its_frame
     assert set(seen) == {"display/screen", "display/values", "display/frame"}
     screens = [m["screen"] for m in seen["display/screen"]]
     assert screens == ["countdown", "tracking", "feedback"] * 2, screens
+    feedback = [m for m in seen["display/screen"] if m["screen"] == "feedback"]
+    assert [m["history_labels"] for m in feedback] == [[], ["T1"]]  # the measurement run's bars: T1, now
+    assert len(feedback[1]["history"]) == 1 and feedback[1]["title"] == "C0 measurement 1"
 
 
 def test_a_session_run_without_the_display_is_refused_in_one_line(tmp_path):

@@ -62,6 +62,8 @@ def test_screens_are_checked_field_by_field():
     s = parse_screen({"screen": "feedback", "rms_e_deg": 1.2, "history": [1.5, None], "seconds": 3})
     assert s.screen == "feedback" and s.history == [1.5, None] and s.seconds == 3
     assert parse_screen({"screen": "tracking", "display": "pursuit", "full_scale_deg": 5}).display == "pursuit"
+    labelled = parse_screen({"screen": "feedback", "history": [1.5, 1.2], "history_labels": ["T1", "M1"]})
+    assert labelled.history_labels == ["T1", "M1"] and s.history_labels == []  # older senders: no labels
     bad = [
         ({"screen": "disco"}, "screen"),
         ({}, "screen"),
@@ -72,6 +74,8 @@ def test_screens_are_checked_field_by_field():
         ({"screen": "tracking", "display": "hud"}, "display"),
         ({"screen": "feedback", "history": [1.0] * 101}, "history"),
         ({"screen": "feedback", "rms_e_deg": float("nan")}, "rms_e_deg"),
+        ({"screen": "feedback", "history": [1.0], "history_labels": ["T1", "M1"]}, "message"),
+        ({"screen": "feedback", "history": [1.0], "history_labels": ["T" * 9]}, "history_labels.0"),
     ]
     for message, field in bad:
         with pytest.raises(ValueError, match=f"display screen: {field}"):
@@ -144,3 +148,21 @@ def test_plan_window_section_is_bounded(tmp_path):
         (tmp_path / "bad.yaml").write_text(yaml.safe_dump(data))
         with pytest.raises(PlanError, match=f"display.window.{field}"):
             load_plan(tmp_path / "bad.yaml")
+
+
+def test_feedback_history_is_labelled_by_kind_and_number():
+    from hoexp.experiment.session import ConditionProgress
+    from hoexp.station.loop import _earlier, rms_history
+
+    progress = [
+        ConditionProgress("C0", [9.0], [], True, "done"),
+        ConditionProgress("C1", [2.0, float("nan"), 1.5], [1.2, 1.1], True, "consistent"),
+    ]
+    assert rms_history(progress, "C1") == [("T1", 2.0), ("T3", 1.5), ("M1", 1.2), ("M2", 1.1)]
+    assert rms_history(progress, "C9") == []
+
+    class Result:
+        rms_e_deg = 1.1
+
+    assert _earlier(rms_history(progress, "C1"), Result())[-1] == ("M1", 1.2)  # this run is the bar "now"
+    assert _earlier(rms_history(progress, "C1"), None)[-1] == ("M2", 1.1)

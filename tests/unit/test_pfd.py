@@ -269,3 +269,32 @@ def test_break_screen_counts_down_in_minutes_and_seconds(comp):
     assert not np.array_equal(a, b)
     assert np.all(a[at_90.top : at_90.bottom] == np.array(YELLOW, np.uint8), axis=-1).sum() > 500
     assert comp.draw_break(None, "Break") is None  # no time given: no countdown
+
+
+def test_feedback_bars_are_labelled_by_kind(comp):
+    """With labels the bars read T1 T2 M1 now; without (an older sender) 1 2 3 now."""
+    from hoexp.station.palette import GREY
+
+    w, h = comp.size
+    bottom = round(0.86 * h)
+    below = slice(bottom + 4, h)  # the labels' row under the bars and their axis
+
+    def expected(names):
+        ref = PrimaryFlightDisplay("compensatory", FS)
+        ref.surface.fill(BLACK)
+        slot = min(round(0.8 * w / len(names)), round(w / 8))
+        x0 = (w - slot * len(names)) // 2
+        for i, name in enumerate(names):
+            img = ref.text(name, round(h / 28), GREY)
+            ref.surface.blit(img, img.get_rect(midtop=(x0 + slot * i + slot // 2, bottom + 6)))
+        return pixels(ref)[below]
+
+    comp.draw_feedback(1.0, "C1 measurement 2", history=[2.0, 1.6, 1.1], labels=["T1", "T2", "M1"])
+    labelled = pixels(comp)[below].copy()
+    assert np.array_equal(labelled, expected(["T1", "T2", "M1", "now"]))
+    comp.draw_feedback(1.0, "C1 measurement 2", history=[2.0, 1.6, 1.1])
+    numbered = pixels(comp)[below].copy()
+    assert np.array_equal(numbered, expected(["1", "2", "3", "now"])) and not np.array_equal(labelled, numbered)
+    # labels that do not fit the history (one missing) fall back to numbers
+    comp.draw_feedback(1.0, "C1 measurement 2", history=[2.0, 1.6, 1.1], labels=["T1", "T2"])
+    assert np.array_equal(pixels(comp)[below], numbered)
