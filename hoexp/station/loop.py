@@ -363,4 +363,3 @@ def rms_history(progress, condition: str) -> list[tuple[str, float]]:
             runs += [(f"M{i}", v) for i, v in enumerate(p.measurement_rms, 1)]
             return [(label, float(v)) for label, v in runs if np.isfinite(v)]
     return []
-
