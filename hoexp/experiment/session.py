@@ -47,6 +47,10 @@ def journal(session_dir: Path, event: str, **details) -> None:
         raise RecordingFault(f"cannot write the session journal {path}: {err.strerror or err}") from None
 
 
+NO_RUN_YET = "no completed run yet"
+"""The training decision before the condition's first completed training run (no verdict yet)."""
+
+
 def is_consistent(rms: list[float], rule: Training) -> bool:
     """Training rule: the last `consistency_runs` RMS errors within `max_relative_spread`."""
     k = rule.consistency_runs
@@ -67,6 +71,8 @@ def training_done(rms: list[float], rule: Training) -> tuple[bool, str]:
             f"consistent: last {k} RMS errors within {rule.max_relative_spread:.0%} "
             f"({', '.join(f'{r:.3f}' for r in rms[-k:])} deg)"
         )
+    if not rms:
+        return False, NO_RUN_YET
     return False, "not yet consistent"
 
 

@@ -101,6 +101,12 @@ def test_end_of_session_and_a_refused_skip_are_shown_and_journaled(tmp_path):
     async def drive():
         async with app.run_test(size=(160, 50)) as pilot:
             await pilot.pause()
+            from textual.widgets import DataTable
+
+            table = app.query_one("#progress", DataTable)
+            rows = [table.get_row_at(i) for i in range(table.row_count)]
+            assert [row[-1] for row in rows] == ["training: no completed run yet"] * 2, rows  # no verdict yet
+            assert "training run 1 (at most 1): no completed run yet" in "\n".join(app.messages)
             await pilot.press("k")  # skip the training of C3: the rule needs 1 training run first
             await pilot.pause()
             await pilot.press("enter")

@@ -146,6 +146,8 @@ def test_subject_ids_cannot_escape(tmp_path, subject):
 def test_training_rule():
     rule = Training(min_runs=2, max_runs=5, consistency_runs=3, max_relative_spread=0.1, measurement_runs=5)
     assert not training_done([1.0, 1.0], rule)[0]
+    assert training_done([1.0, 1.0], rule)[1] == "not yet consistent"
+    assert training_done([], rule) == (False, "no completed run yet")  # no verdict before the first run
     done, why = training_done([2.0, 1.0, 1.02, 1.05], rule)
     assert done and why.startswith("consistent: last 3 RMS errors within 10%")
     assert not is_consistent([2.0, 1.0, 1.5], rule)
