@@ -71,9 +71,11 @@ class RunSpec:
 
     @property
     def seed(self) -> int:
-        """Seed derived from plan seed, subject, condition, kind and index (not the attempt:
-        a repeated run of the simulated pilot reproduces the one it replaces)."""
+        """Seed derived from plan seed, subject, condition, kind, index and attempt: a repeat of
+        the simulated pilot draws a new remnant; attempt 1 keeps the seed it always had (no
+        attempt in the key), so first attempts record the numbers they always did."""
         key = f"{self.plan.name}/{self.subject}/{self.condition}/{self.kind}/{self.index}"
+        key += f"/a{self.attempt}" if self.attempt > 1 else ""
         digest = int.from_bytes(hashlib.sha256(key.encode()).digest()[:8], "little")
         return (digest ^ self.plan.seed) % (2**63)
 

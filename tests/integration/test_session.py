@@ -132,8 +132,11 @@ def test_killed_session_resumes_at_the_interrupted_run(tmp_path):
     assert not recovered.recovered and recovered.n_ticks == killed.n_ticks
     redo = read_run(target.with_name(f"{target.stem}-a2.mcap"))
     assert redo.complete and redo.metadata["run_id"] == f"{target.stem}-a2"
-    # The repeated run of the simulated pilot reproduces the one it replaces.
-    np.testing.assert_array_equal(redo.signals["u"][: killed.n_ticks], killed.signals["u"])
+    # The repeat of the simulated pilot draws a new remnant (a new seed, recorded), not a copy.
+    assert redo.metadata["seed"] != killed.metadata["seed"]
+    start = next(e for e in redo.events if e["kind"] == "run_start")
+    assert start["seed"] == redo.metadata["seed"] and start["attempt"] == 2
+    assert not np.array_equal(redo.signals["u"][: killed.n_ticks], killed.signals["u"])
 
 
 @pytest.mark.parametrize("subject", ["../../etc", "a/b", ".hidden", "", "x" * 80])
@@ -141,6 +144,22 @@ def test_subject_ids_cannot_escape(tmp_path, subject):
     with pytest.raises(HoexpError):
         headless_session("smoke", subject, str(tmp_path), log=lambda s: None)
     assert not any(tmp_path.parent.glob("etc*"))
+
+
+def test_a_repeat_draws_a_new_seed_and_a_first_attempt_keeps_its_seed(smoke_plan):
+    import hashlib
+
+    from hoexp.experiment.run import RunSpec
+
+    def spec(attempt):
+        return RunSpec(smoke_plan, "", "", "1", "C3", "measurement", 2, attempt=attempt)
+
+    # the seed a first attempt always had (before repeats drew their own): recordings stay reproducible
+    digest = hashlib.sha256(f"{smoke_plan.name}/1/C3/measurement/2".encode()).digest()[:8]
+    assert spec(1).seed == (int.from_bytes(digest, "little") ^ smoke_plan.seed) % 2**63
+    seeds = [spec(a).seed for a in (1, 2, 3)]
+    assert len(set(seeds)) == 3 and all(0 <= s < 2**63 for s in seeds)
+    assert spec(2).seed == spec(2).seed and spec(2).info()["seed"] == seeds[1]
 
 
 def test_training_rule():
