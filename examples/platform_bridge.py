@@ -3,14 +3,18 @@
 It does what docs/interfaces.md asks of a platform: holds the liveliness token, applies one run's
 setpoints (in sequence, finite, inside the limits) after the platform delay, echoes token and tick
 in a state every 10 ms, hands back on tick -1 or 0.5 s of silence and then ramps to neutral.
-Put your motion base in `move()`. Usage: python platform_bridge.py --connect tcp/127.0.0.1:7447
+Put your motion base in `move()`. Usage: python platform_bridge.py --connect tcp/127.0.0.1:7447,
+or on a lab network python platform_bridge.py --zenoh-config lab/platform.json5 (the certificate
+paths in a config are relative to the config file, as for hoexp's own commands).
 """
 
 import argparse
 import json
 import math
+import os
 import signal
 import struct
+import sys
 import threading
 import time
 
@@ -21,6 +25,33 @@ ENCODING = "application/octet-stream;hoexp.Motion/1"
 ACCEPTED = {ENCODING, "application/octet-stream", "zenoh/bytes"}  # docs/interfaces.md "Encodings on receipt"
 PERIOD_S, RELEASE_S, RAMP_S = 0.010, 0.5, 1.0
 YAW_LIMIT, RATE_LIMIT, ACC_LIMIT = 30.0, 60.0, 500.0  # deg, deg/s, deg/s^2: the plan's limits (hoexp's defaults)
+
+
+TLS_FILES = ("root_ca_certificate", "listen_private_key", "listen_certificate", "connect_private_key",
+             "connect_certificate")  # fmt: skip
+
+
+def fail(text):
+    """End with one line on stderr (exit 1), never a traceback."""
+    sys.exit(f"platform_bridge: {' '.join(str(text).split())}")
+
+
+def load_config(path):
+    """The zenoh config in `path`, its relative certificate paths resolved against the file's folder."""
+    try:
+        conf = zenoh.Config.from_file(path)
+    except Exception as exc:  # zenoh raises its own ZError for a missing file and bad JSON5 alike
+        fail(f"{path}: not a readable zenoh config ({exc})")
+    folder = os.path.dirname(os.path.abspath(path))
+    for name in TLS_FILES:
+        value = json.loads(conf.get_json(f"transport/link/tls/{name}"))
+        if not value:
+            continue
+        full = value if os.path.isabs(value) else os.path.normpath(os.path.join(folder, value))
+        if not os.path.isfile(full):
+            fail(f"{path}: transport/link/tls/{name} names {full}, which does not exist")
+        conf.insert_json5(f"transport/link/tls/{name}", json.dumps(full))
+    return conf
 
 
 def move(yaw, rate, acc):
@@ -48,7 +79,7 @@ def main():
     )
     args = ap.parse_args()
     if args.zenoh_config:
-        conf = zenoh.Config.from_file(args.zenoh_config)
+        conf = load_config(args.zenoh_config)
     else:
         conf = zenoh.Config()
         for path, value in [
@@ -58,7 +89,13 @@ def main():
             ("scouting/gossip/enabled", False),
         ]:
             conf.insert_json5(path, json.dumps(value))
-    z = zenoh.open(conf)
+    try:
+        z = zenoh.open(conf)
+    except Exception as exc:
+        where = args.zenoh_config or args.connect
+        fail(
+            f"{where}: cannot open zenoh; is the router running and reachable, and does it accept this certificate? ({exc})"
+        )
     base = f"hoexp/{args.station}"
     pub = z.declare_publisher(f"{base}/platform/state", encoding=ENCODING)
     delay_s = args.delay_ms / 1e3
