@@ -16,11 +16,13 @@ def add_parsers(sub) -> None:
     )
     p.set_defaults(func=cmd_router, extra="station")
 
+    from hoexp.station.lab import ROLES
+
     p = sub.add_parser(
         "lab-config",
         help="make a lab's CA, a certificate per role and the zenoh configs (openssl)",
         description="Writes OUT/ca.pem, ca.key (keep it off the station machines), router.{key,pem,json5} and, per "
-        "role (loop, platform, analysis, viewer), <role>.{key,pem,json5}. Copy ca.pem and a role's three files to "
+        f"role ({', '.join(ROLES)}), <role>.{{key,pem,json5}}. Copy ca.pem and a role's three files to "
         "each machine; see docs/security.md.",
     )
     p.add_argument("out", metavar="OUT", help="new folder for the lab's keys and configs (never overwritten)")
@@ -47,10 +49,12 @@ def cmd_router(args) -> int:
     import signal
     import threading
 
+    from hoexp.station.router_log import capture_zenoh_log
     from hoexp.station.transport import open_session
 
     stop = threading.Event()
     signal.signal(signal.SIGTERM, lambda *a: stop.set())
+    capture_zenoh_log()  # refused connections and denied keys, one line each, rate-limited, on stderr
     session = open_session(config_file=args.zenoh_config)
     print(f"router ready: {args.zenoh_config} (zenoh id {session.info.zid()})", flush=True)
     try:

@@ -37,7 +37,6 @@ from pathlib import Path
 
 from hoexp.errors import FaultError, HoexpError, UsageError
 from hoexp.interfaces import role_keys
-from hoexp.plan.names import check_name
 
 __all__ = ["ROLES", "Role", "access_control", "client_config", "make_lab", "router_config"]
 
@@ -78,6 +77,8 @@ _DELIVER = [
 
 def access_control(station: str) -> dict:
     """The router's ``access_control`` section: deny by default, each role's puts by certificate name."""
+    from hoexp.plan.names import check_name  # here: the CLI builds its help from ROLES without pydantic
+
     check_name("station name", station)
     base = f"hoexp/{station}"
     rules = [
@@ -217,6 +218,8 @@ def make_lab(
     days : int
         Validity of the role and router certificates (the CA: 10 years).
     """
+    from hoexp.plan.names import check_name  # here: the CLI builds its help from ROLES without pydantic
+
     check_name("station name", station)
     if not router_host or any(c in router_host for c in "/, \n"):
         raise UsageError(f"--router {router_host!r}: give the router's IP address or host name")

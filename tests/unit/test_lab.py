@@ -83,3 +83,52 @@ def test_a_failing_openssl_leaves_no_half_made_lab(tmp_path):
     with pytest.raises(FaultError, match=r"openssl req failed \(exit 1\): no message"):
         make_lab(tmp_path / "lab", "192.0.2.1", openssl="false")  # exits 1 without a word
     assert list(tmp_path.iterdir()) == []  # neither the folder nor a temporary one (nor a ca.key)
+
+
+def test_the_help_and_docs_list_every_role_of_the_one_table():
+    """`hoexp lab-config --help` and docs/security.md's table name exactly the roles (and keys) of ROLES."""
+    import re
+    from pathlib import Path
+
+    from hoexp.cli import build_parser
+
+    sub = next(a for a in build_parser()._actions if a.__class__.__name__ == "_SubParsersAction")
+    description = " ".join(sub.choices["lab-config"].description.split())
+    assert f"per role ({', '.join(ROLES)})" in description, description
+    doc = (Path(__file__).resolve().parents[2] / "docs" / "security.md").read_text(encoding="utf-8")
+    rows = {}
+    for line in doc.splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if line.startswith("| `") and len(cells) == 3:
+            rows[cells[0].strip("`")] = cells[2]
+    assert list(rows) == list(ROLES), rows
+    for name, role in ROLES.items():
+        keys = re.findall(r"`([^`]+)`", rows[name])
+        tokens = re.findall(r"liveliness token `([^`]+)`", rows[name])
+        assert sorted(k for k in keys if k not in tokens) == sorted(role.puts), name
+        assert sorted(tokens) == sorted(role.tokens), name
+
+
+def test_the_router_log_reports_real_denials_only_rate_limited():
+    from hoexp.station.router_log import RouterLog
+
+    out = []
+    log = RouterLog(out.append, first=2, every=3)
+    acl = "2026-01-01T00:00:00Z TRACE rx-0 ThreadId(8) zenoh::net::routing::interceptor::access_control: "
+    face = "ab12cd34ef56 on Interface(lo)+CertCommonName(viewer)+Transport(Tls)+ab12cd34ef56"
+    log.feed(acl + "ACL (ingress): caching permissions for `hoexp/lab/x` ...")
+    log.feed(acl + f"{face} is unauthorized to Reply (ingress) on hoexp/lab/x")  # cached, not a denial
+    log.feed(acl + f"{face} is authorized to Query (ingress) on hoexp/lab/x")
+    for _ in range(6):
+        log.feed(acl + "Using cached result: ab12cd34ef56 is unauthorized to Put (ingress) on hoexp/lab/x")
+        log.feed("2026-01-01T00:00:00Z TRACE rx-0 ThreadId(8) zenoh::net::routing::interceptor: Msg intercepted!")
+    log.feed("\x1b[2m2026\x1b[0m  WARN acc-0 ThreadId(5) zenoh_link_tls::unicast: received fatal alert: BadCertificate."
+             " Hint: increase the system open file limit.")  # fmt: skip
+    log.feed("2026 DEBUG ThreadId(1) zenoh::net::runtime: chatter")
+    assert [line.rsplit(" (", 1)[1] for line in out[:4]] == ["1 so far)", "2 so far)", "3 so far)", "6 so far)"]
+    assert all("denied Put (ingress) on hoexp/lab/x to viewer" in line for line in out[:4])
+    assert (
+        out[4]
+        == "hoexp router: refused a connection: TLS handshake failed (received fatal alert: BadCertificate.) (1 so far)"
+    )
+    assert len(out) == 5
