@@ -132,3 +132,28 @@ def test_the_router_log_reports_real_denials_only_rate_limited():
         == "hoexp router: refused a connection: TLS handshake failed (received fatal alert: BadCertificate.) (1 so far)"
     )
     assert len(out) == 5
+
+
+def test_the_shipped_service_files_run_real_hoexp_commands():
+    """docs/systemd/*.service: each ExecStart is a hoexp command line its parser accepts, with the
+    role's zenoh config; the analysis service reads only inside its --recordings root."""
+    import shlex
+    from pathlib import Path
+
+    from hoexp.cli import build_parser
+
+    folder = Path(__file__).resolve().parents[2] / "docs" / "systemd"
+    units = {p.stem: p.read_text(encoding="utf-8") for p in folder.glob("*.service")}
+    assert set(units) == {"hoexp-router", "hoexp-platform", "hoexp-analysis"}
+    for name, text in units.items():
+        line = next(x for x in text.splitlines() if x.startswith("ExecStart="))
+        argv = shlex.split(line.removeprefix("ExecStart="))
+        assert argv[0].endswith("/bin/hoexp"), line
+        args = build_parser().parse_args(argv[1:])
+        role = name.removeprefix("hoexp-")
+        assert args.zenoh_config == f"/etc/hoexp/lab/{'router' if role == 'router' else role}.json5", line
+        assert "Restart=on-failure" in text and "NoNewPrivileges=yes" in text and "User=hoexp" in text
+    analysis = build_parser().parse_args(
+        shlex.split(units["hoexp-analysis"].split("ExecStart=")[1].splitlines()[0])[1:]
+    )
+    assert f"ReadOnlyPaths=/etc/hoexp {analysis.recordings}" in units["hoexp-analysis"]
