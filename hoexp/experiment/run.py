@@ -19,6 +19,7 @@ import numpy as np
 
 from hoexp import __version__
 from hoexp.errors import RecordingError
+from hoexp.experiment.quality import QualityWatch
 from hoexp.plan import Plan
 from hoexp.recording import RunWriter
 from hoexp.recording.threaded import ThreadedWriter
@@ -110,15 +111,21 @@ class RunResult:
     reason: str = ""
     recording_error: str = ""
     """Why the recording failed (disk full, I/O error) and what was kept; "" if it did not."""
+    quality: dict | None = None
+    """The run's quality verdict (:func:`hoexp.experiment.quality.judge`), as in its ``run_end`` event."""
 
 
 class _RecordingSink:
     """Turns the batch-of-one samples into scalars, writes them, accumulates e^2 in the window."""
 
-    def __init__(self, writer: RunWriter, on_tick=None, period_s: float = float("inf")):
+    def __init__(self, writer: RunWriter, on_tick=None, period_s: float = float("inf"), watch=None):
         self.writer = writer
         self.on_tick = on_tick
         self.period_s = period_s
+        self.watch = watch
+        """The run's :class:`~hoexp.experiment.quality.QualityWatch` (None: no verdict)."""
+        self._watch_tick = watch.tick if watch is not None and watch.per_tick else None
+        self.quality: dict | None = None
         self.overruns = 0
         self.sum_e2 = 0.0
         self.n_window = 0
@@ -132,6 +139,8 @@ class _RecordingSink:
         if s.tick_lateness > self.period_s:  # the tick started after its successor's deadline
             self.overruns += 1
             self.writer.write_event(s.t, "overrun", level="WARNING", k=s.k, lateness_ms=s.tick_lateness * 1e3)
+        if self._watch_tick is not None:
+            self._watch_tick(s)
         if s.in_window:
             self.sum_e2 += s.e * s.e
             self.n_window += 1
@@ -207,7 +216,9 @@ def execute_run(
             seed=spec.seed,
             clock=getattr(clock, "name", ""),
         )
-        sink = _RecordingSink(writer, on_tick, period_s=getattr(clock, "period_s", float("inf")))
+        sink = _RecordingSink(
+            writer, on_tick, period_s=getattr(clock, "period_s", float("inf")), watch=_watch(spec, realtime, platform)
+        )
         if on_start is not None:
             on_start(writer)
         try:
@@ -248,7 +259,7 @@ def execute_run(
             status = "aborted" if status == "aborted" else "invalid"
         recording_error += f"; {raw.salvage}"
         ticks = raw.ticks_kept
-    return RunResult(Path(path), spec.run_id, sink.rms_e, ticks, status, reason, recording_error)
+    return RunResult(Path(path), spec.run_id, sink.rms_e, ticks, status, reason, recording_error, sink.quality)
 
 
 def _pause_gc() -> None:
@@ -266,8 +277,28 @@ def _resume_gc() -> None:
     gc.unfreeze()
 
 
+def _watch(spec: RunSpec, realtime: bool, platform) -> QualityWatch:
+    """The run's quality watch: lateness under a real-time clock, platform lag of a motion
+    condition on a platform other than the in-process model (which is the model exactly)."""
+    from hoexp.sim.platform import PlatformModel
+
+    plan = spec.plan
+    own = plan.conditions[spec.condition].has_motion and not isinstance(platform, PlatformModel)
+    return QualityWatch(plan.quality, realtime=realtime, platform=plan.platform if own else None, dt_s=plan.timing.dt_s)
+
+
+def _quality(sink, extra: dict) -> dict | None:
+    """The verdict the ``run_end`` event carries (kept on the sink for the run's result)."""
+    if sink.watch is None:
+        return None
+    frames = extra.get("display_frames")
+    sink.quality = sink.watch.verdict(sink.ticks, sink.overruns, frames if isinstance(frames, dict) else None)
+    return sink.quality
+
+
 def _end(writer, sink, loop, status, reason, clock, end_details=None) -> None:
     extra = end_details() if end_details is not None else {}
+    quality = _quality(sink, extra)
     writer.write_event(
         sink.ticks * loop.dt_s,
         "run_end",
@@ -279,4 +310,5 @@ def _end(writer, sink, loop, status, reason, clock, end_details=None) -> None:
         overruns=sink.overruns,
         scheduling=getattr(clock, "scheduling", ""),
         **extra,
+        **({"quality": quality} if quality is not None else {}),
     )

@@ -9,7 +9,7 @@ load_plan, parse_plan
 resolve_plan_path, shipped_plans
     A plan argument (a file, or the name of a plan shipped with hoexp) as a path.
 Plan
-    The schema (conditions, timing, forcing, design, training, platform, simulated pilot, analysis).
+    The schema (conditions, timing, forcing, design, training, platform, simulated pilot, analysis, quality).
 """
 
 from hoexp.plan.design import carryover_counts, is_latin_square, latin_square_problems, williams_design
@@ -23,6 +23,7 @@ from hoexp.plan.loader import (
     shipped_plans,
 )
 from hoexp.plan.names import SAFE_NAME, check_name
+from hoexp.plan.quality import QualityLimits
 from hoexp.plan.schema import (
     Actuator,
     Analysis,
@@ -59,6 +60,7 @@ __all__ = [
     "Forcing",
     "Motion",
     "PilotParameters",
+    "QualityLimits",
     "Plan",
     "Platform",
     "Range",

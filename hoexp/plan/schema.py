@@ -20,6 +20,7 @@ from pydantic import AliasChoices, BaseModel, ConfigDict, Field, model_validator
 from hoexp.errors import PlanError
 from hoexp.plan.design import latin_square_problems, williams_design
 from hoexp.plan.names import SAFE_NAME
+from hoexp.plan.quality import QualityLimits
 from hoexp.plan.window import WindowSettings
 
 """Names that become folder names (plan, subject, condition): no separators, no dots first."""
@@ -339,6 +340,8 @@ class Plan(_Strict):
     simulated_pilot: SimulatedPilot | None = None
     analysis: Analysis = Analysis()
     display: DisplaySettings = DisplaySettings()
+    quality: QualityLimits = QualityLimits()
+    """Limits of each run's quality verdict (:mod:`hoexp.plan.quality`)."""
 
     @model_validator(mode="after")
     def _consistent(self) -> Plan:
