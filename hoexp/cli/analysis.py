@@ -55,6 +55,12 @@ def add_parsers(sub) -> None:
         "--fn", type=float, default=None, metavar="F_N", help="with --c-from: the study's noise level F_n to use"
     )
     p.add_argument("--no-progress", action="store_true", help="do not show a progress bar")
+    p.add_argument(
+        "--exclude-below-quality",
+        action="store_true",
+        help="leave runs whose quality verdict is 'below quality' (the plan's quality limits) out of the "
+        "subject x condition averages; they are still identified on their own and listed as skipped",
+    )
     t = p.add_argument_group(
         "tables of other setups",
         "how CSV/MAT/Parquet files are read (ignored for MCAP recordings); giving any of --u, --e, --x, --time, "
@@ -152,6 +158,7 @@ def cmd_analyze(args) -> int:
         c_values=c_values,
         progress=not args.no_progress,
         tables=table_spec(args),
+        exclude_below_quality=args.exclude_below_quality,
     )
     for path, why in result["skipped"]:
         print(f"  skipped {path}: {why}")

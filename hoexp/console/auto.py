@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from hoexp.console import estimate as est
 from hoexp.errors import FaultError, HoexpError
+from hoexp.experiment.quality import status_text
 from hoexp.experiment.session import journal
 
 MAX_FAILED_STARTS = 3
@@ -40,8 +41,8 @@ def run_auto(ctl) -> list:
             continue
         failed = 0
         ctl.log(
-            f"  {res['condition']} {res['run_id']:<16} RMS e = {res['rms_e_deg']:6.3f} deg  [{res['status']}]"
-            + (f" {res['reason']}" if res.get("reason") else "")
+            f"  {res['condition']} {res['run_id']:<16} RMS e = {res['rms_e_deg']:6.3f} deg  "
+            f"[{status_text(res['status'], res.get('quality'))}]" + (f" {res['reason']}" if res.get("reason") else "")
         )
         if res["status"] != "completed" and nxt.attempt >= 3:
             raise FaultError(f"{nxt.run_id}: three attempts failed (last: {res['reason']})")

@@ -167,12 +167,17 @@ def run_line(t_s: float, duration_s: float, speed: float, width: int = 30) -> st
 
 
 def trend_text(p) -> str:
-    """A condition's RMS errors in order (T training, M measurement, deg) and what was skipped."""
+    """A condition's RMS errors in order (T training, M measurement, deg) and what was skipped;
+    ``!`` after a run completed below quality."""
+
+    def values(rms, below) -> str:
+        return " ".join(f"{r:.2f}" + ("!" if i < len(below) and below[i] else "") for i, r in enumerate(rms))
+
     parts = []
     if p.training_rms:
-        parts.append("T " + " ".join(f"{r:.2f}" for r in p.training_rms))
+        parts.append("T " + values(p.training_rms, getattr(p, "training_below", ())))
     if p.measurement_rms:
-        parts.append("M " + " ".join(f"{r:.2f}" for r in p.measurement_rms))
+        parts.append("M " + values(p.measurement_rms, getattr(p, "measurement_below", ())))
     if p.skipped:
         parts.append("skipped " + ", ".join(p.skipped))
     return " | ".join(parts) or "-"

@@ -28,6 +28,7 @@ from hoexp.console import estimate as est
 from hoexp.console.controller import ConsoleController
 from hoexp.console.screens import DetailsScreen, LineScreen
 from hoexp.errors import HoexpError
+from hoexp.experiment import quality
 
 
 class ConsoleApp(App):
@@ -97,7 +98,7 @@ class ConsoleApp(App):
 
     def on_mount(self) -> None:
         table = self.query_one("#progress", DataTable)
-        table.add_columns("condition", "K_mf", "RMS e per run (deg)", "measurement", "decision")
+        table.add_columns("condition", "K_mf", "RMS e per run (deg; ! below quality)", "measurement", "decision")
         for pid in ("session", "run", "trace", "health", "break", "subject", "analysis"):
             self.query_one(f"#{pid}", Static).border_title = pid
         if self.subject is not None:
@@ -231,6 +232,8 @@ class ConsoleApp(App):
             reason = res.get("reason") or ""
             status = "" if reason.startswith(res["status"]) else f"{res['status']} "  # "aborted aborted by ..."
             msg = f"{res['condition']} {res['run_id']}: {rms_txt}[{color}]{status}{escape(reason)}[/]"
+            if (below := quality.status_text(res["status"], res.get("quality"))) != res["status"]:
+                msg += f"\n[yellow]{res['run_id']}: {escape(below)}; repeat it with r[/]"
         except HoexpError as exc:
             msg = f"[red]{escape(str(exc))}[/]"
         self.call_from_thread(self._say, msg)

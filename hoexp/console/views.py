@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 
 from hoexp.console import estimate as est
+from hoexp.experiment.quality import status_text
 
 
 def run_text(ctl) -> str:
@@ -19,7 +20,8 @@ def run_text(ctl) -> str:
         return "idle"
     rms = last.get("rms_e_deg")
     rms_txt = f" RMS {rms:.3f} deg" if isinstance(rms, float) and math.isfinite(rms) else ""
-    return f"idle | last {last['condition']} {last['run_id']}{rms_txt} [{last['status']}] {last.get('reason') or ''}"
+    status = status_text(last["status"], last.get("quality"))
+    return f"idle | last {last['condition']} {last['run_id']}{rms_txt} [{status}] {last.get('reason') or ''}"
 
 
 def health_text(ctl) -> str:

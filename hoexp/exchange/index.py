@@ -28,6 +28,7 @@ INDEX_COLUMNS: dict[str, str] = {
     "attempt": "int",
     "status": "str",
     "reason": "str",
+    "quality": "str",
     "rms_e_deg": "float",
     "n_ticks": "int",
     "tick_rate_hz": "float",
@@ -57,7 +58,9 @@ def index_row(run: Run, file: str, source: str | os.PathLike[str]) -> dict[str, 
 
     ``file`` is the table's path relative to the output folder (``/`` separators); ``status`` and
     ``reason`` come from the ``run_end`` event ("" without one), ``rms_e_deg`` (deg, RMS of e over
-    the measurement window) too (None without one); ``attempt`` from the run's info.
+    the measurement window) too (None without one), and ``quality``: the verdict (``ok``, ``below
+    quality``, ``not judged`` for a recording older than the verdict; "" without ``run_end``);
+    ``attempt`` from the run's info.
     """
     md, end = run.metadata, run.end_event or {}
     rms = end.get("rms_e_deg")
@@ -70,6 +73,7 @@ def index_row(run: Run, file: str, source: str | os.PathLike[str]) -> dict[str, 
         "attempt": _attempt(run),
         "status": str(end.get("status", "")),
         "reason": str(end.get("reason", "")),
+        "quality": run.quality if end else "",
         "rms_e_deg": float(rms) if isinstance(rms, (int, float)) and not isinstance(rms, bool) else None,
         "n_ticks": run.n_ticks,
         "tick_rate_hz": run.tick_rate_hz,

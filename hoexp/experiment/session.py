@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from hoexp.errors import HoexpError, RecordingError, RecordingFault
+from hoexp.experiment.quality import BELOW, verdict_of
 from hoexp.experiment.run import RunResult, parse_run_id, run_id
 from hoexp.plan import Plan, Training
 from hoexp.recording import read_run, recover
@@ -128,10 +129,13 @@ def scan_condition(folder: Path, log=None, recover_killed: bool = False) -> dict
                     log(f"  ! {path.name} was interrupted; recovered to {dst.name} ({report})")
             continue
         if end and end.get("status") == "completed" and complete:
-            slot.result = RunResult(
-                path, run_id, float(end.get("rms_e_deg", math.nan)), int(end.get("ticks", 0)), "completed"
-            )
+            rms, ticks, quality = float(end.get("rms_e_deg", math.nan)), int(end.get("ticks", 0)), end.get("quality")
+            slot.result = RunResult(path, run_id, rms, ticks, "completed", quality=quality)
     return slots
+
+
+def _below(result: RunResult) -> bool:
+    return verdict_of(result.quality) == BELOW
 
 
 @dataclass(frozen=True)
@@ -158,6 +162,10 @@ class ConditionProgress:
     decision: str
     skipped: list[str] = field(default_factory=list)
     """Slots the operator skipped (``measurement-02``; ``training-03``: the remaining training)."""
+    training_below: list[bool] = field(default_factory=list)
+    """Per training RMS error: that run was completed below quality (:mod:`hoexp.experiment.quality`)."""
+    measurement_below: list[bool] = field(default_factory=list)
+    """The same per measurement RMS error."""
 
 
 SKIP_SUFFIX = ".skipped.json"
@@ -252,6 +260,7 @@ def session_progress(
         skips = skipped_slots(folder)
         skipped: list[str] = []
         rms: list[float] = []
+        below: dict[str, list[bool]] = {"training": [], "measurement": []}
         done, why = (True, "no training in this plan") if rule.max_runs == 0 else training_done(rms, rule)
         while not done:
             slot = slots.get(("training", len(rms) + 1))
@@ -264,6 +273,7 @@ def session_progress(
                     )
                 break
             rms.append(slot.result.rms_e_deg)
+            below["training"].append(_below(slot.result))
             done, why = training_done(rms, rule)
         meas, missing = [], None
         for index in range(1, rule.measurement_runs + 1):
@@ -272,12 +282,15 @@ def session_progress(
                 break
             if slot is not None and slot.result is not None:
                 meas.append(slot.result.rms_e_deg)
+                below["measurement"].append(_below(slot.result))
             elif ("measurement", index) in skips:
                 skipped.append(run_id("measurement", index, 1))
             else:
                 missing = index
                 break
-        progress.append(ConditionProgress(condition, rms, meas, done, why, skipped))
+        progress.append(
+            ConditionProgress(condition, rms, meas, done, why, skipped, below["training"], below["measurement"])
+        )
         if nxt is None:
             if not done:
                 slot = slots.get(("training", len(rms) + 1))

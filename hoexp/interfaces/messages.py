@@ -99,6 +99,25 @@ class DisplayFigures(_Message):
     lag_max_ms: float | None = Field(description="largest lag, ms")
 
 
+class QualityFailure(_Message):
+    """One figure of a run that broke its limit in the plan's ``quality`` section."""
+
+    figure: str = Field(description="e.g. dropped_frame_fraction, display_lag_p95_ms, overruns")
+    value: float = Field(description="the run's figure")
+    limit: float = Field(description="the plan's limit it is above")
+    text: str = Field(description="in words, e.g. 'dropped 38 % of display frames > 5 %'")
+
+
+class RunQuality(_Message):
+    """A run's quality verdict (hoexp.experiment.quality): its figures against the plan's limits."""
+
+    verdict: Literal["ok", "below quality"]
+    failed: list[QualityFailure] = Field(default_factory=list, description="the broken limits, empty if ok")
+    figures: dict[str, float | None] = Field(
+        default_factory=dict, description="every figure judged; null where it does not apply to the run"
+    )
+
+
 class RecordingClosed(_Message):
     """recording/closed: a run's file is closed (the analysis service picks up completed measurement runs)."""
 
@@ -114,6 +133,9 @@ class RecordingClosed(_Message):
     recording_error: str | None = Field(default=None, description="the write error that stopped the recording")
     display_frames: DisplayFigures | None = Field(
         default=None, description="with the session display (hoexp run --display session): its frame figures"
+    )
+    quality: RunQuality | None = Field(
+        default=None, description="the run's quality verdict (status stays completed); null before it was judged"
     )
 
 

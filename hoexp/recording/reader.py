@@ -90,6 +90,14 @@ class Run:
         """The last ``run_end`` event (status, reason, ticks, RMS e, ...), or None for a run cut short."""
         return next((e for e in reversed(self.events) if e.get("kind") == "run_end"), None)
 
+    @property
+    def quality(self) -> str:
+        """The run's quality verdict from its ``run_end``: ``ok``, ``below quality``, or ``not judged``
+        (a recording older than the verdict, or a run cut short)."""
+        quality = (self.end_event or {}).get("quality")
+        verdict = quality.get("verdict") if isinstance(quality, dict) else None
+        return verdict if verdict in ("ok", "below quality") else "not judged"
+
     def window(self) -> dict[str, np.ndarray]:
         """Return the signals restricted to the measurement window (``in_window`` True)."""
         mask = self.signals["in_window"]

@@ -107,6 +107,7 @@ def analyze_paths(
     client=None,
     log=print,
     tables: TableSpec | None = None,
+    exclude_below_quality: bool = False,
 ) -> dict:
     """Analyse recordings and tables (files or folders) into the report folder `out`.
 
@@ -114,7 +115,9 @@ def analyze_paths(
     :class:`TableSpec`). Returns a dict with ``runs`` and ``groups`` (the result dicts),
     ``errors`` (file, message) and ``skipped`` (file, reason). If nothing can be analysed,
     HoexpError: with the tables' problems if there were tables, else "no completed
-    measurement runs".
+    measurement runs". With `exclude_below_quality` a run whose verdict is ``below quality``
+    (:mod:`hoexp.experiment.quality`) is still identified on its own but left out of its
+    subject and condition's average, and listed in ``skipped`` with why.
     """
     out = Path(out)
     spec = tables or TableSpec()
@@ -175,6 +178,8 @@ def analyze_paths(
             status, value = done[key]
             (runs if status == "ok" else errors).append(value if status == "ok" else (key, value))
         recorded = {str(f) for f in files}
+        if exclude_below_quality:
+            recorded -= _below_quality(runs, skipped)
         groups_in = {
             ("recording",) + k: (analyze_average, (v,), kw)
             for k, v in group_by_subject_condition([r for r in runs if r["file"] in recorded]).items()
@@ -203,6 +208,25 @@ def analyze_paths(
         for _file, msg in errors:
             log(f"  error: {msg}")
     return dict(runs=runs, groups=groups, errors=errors, skipped=skipped)
+
+
+def _below_quality(runs: list[dict], skipped: list) -> set[str]:
+    """The files of the recorded runs below quality, each added to `skipped` with its failed limits."""
+    from hoexp.experiment.quality import BELOW, failed_text
+
+    out = set()
+    for r in runs:
+        if r.get("quality") == BELOW:
+            out.add(r["file"])
+            why = failed_text(r.get("quality_details"))
+            skipped.append(
+                (
+                    Path(r["file"]),
+                    f"completed, below quality{f' ({why})' if why else ''}: left out of the averages "
+                    "(--exclude-below-quality; identified on its own in runs.csv)",
+                )
+            )
+    return out
 
 
 def write_report(out: Path, runs: list[dict], groups: list[dict], *, json_files: bool = True) -> None:

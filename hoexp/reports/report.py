@@ -159,6 +159,8 @@ def analyze_recording(path, *, grid: ArxGrid | None = None, c_values=None) -> di
         seed=md.get("seed"),
         complete=run.complete,
         rms_e_deg=float(np.sqrt(np.mean(e**2))),
+        quality=run.quality,
+        quality_details=(run.end_event or {}).get("quality"),
     )
     return {**head, **summarize(ident, c_values, fc=_fc(plan, u, e, x, fs))}
 
@@ -263,7 +265,7 @@ def write_tables(out: Path, runs: list[dict], groups: list[dict]) -> None:
             yield row
 
     for name, items, keys in (
-        ("runs.csv", runs, ["subject", "condition", "run_id", "rms_e_deg", "file"]),
+        ("runs.csv", runs, ["subject", "condition", "run_id", "rms_e_deg", "quality", "file"]),
         ("conditions.csv", groups, ["subject", "condition", "n_runs", "rms_e_deg"]),
     ):
         fields = keys + ["critical_c"] + [f"c{c:g}_{k}" for c in c_values for k in ("orders", "vaf", "output_response")]

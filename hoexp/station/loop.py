@@ -296,7 +296,7 @@ def _run_one(plan, text, sha, subject, nxt, recordings, opts, zsession, log, mak
     if result is None:
         out.update(status="aborted", reason="interrupted by the operator", rms_e_deg=float("nan"))
     else:
-        out.update(status=result.status, reason=result.reason, rms_e_deg=result.rms_e_deg)
+        out.update(status=result.status, reason=result.reason, rms_e_deg=result.rms_e_deg, quality=result.quality)
         if result.recording_error:
             out.update(recording_error=result.recording_error)
     if screen is not None:
