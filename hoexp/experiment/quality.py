@@ -45,11 +45,11 @@ MIN_LEAD_TICKS = 5
 
 
 def _pct(value: float) -> str:
-    return f"{round(value * 100, 1):g} %"
+    return f"{value * 100:.3g} %"
 
 
 def _ms(value: float) -> str:
-    return f"{round(value, 1):g} ms"
+    return f"{value:.3g} ms"
 
 
 # (figure, limit field, words of a broken limit: value, limit, limits) in the order they are reported
