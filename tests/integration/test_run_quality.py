@@ -65,7 +65,9 @@ def test_a_run_below_the_plans_limits_is_marked_in_recording_console_and_analysi
     assert failed["late_tick_fraction"]["limit"] == 0.0 and failed["late_tick_fraction"]["value"] > 0
     assert status_text(below["status"], below["quality"]).startswith("completed, below quality (")
     assert "of ticks more than 0.001 ms late > 0 %" in status_text(below["status"], below["quality"])
-    assert ok["status"] == "completed" and ok["quality"] == dict(verdict="ok", failed=[], figures=ok["quality"]["figures"])
+    assert ok["status"] == "completed" and ok["quality"] == dict(
+        verdict="ok", failed=[], figures=ok["quality"]["figures"]
+    )
     assert ok["quality"]["figures"]["late_tick_fraction"] is None  # the fast clock: lateness does not apply
 
     # the recording read back
