@@ -83,6 +83,17 @@ def plain(value):
     return value
 
 
+def as_mat(value):
+    """What a value becomes in MATLAB: null and an empty list are empty matrices ("" after plain)."""
+    if value is None or value == []:
+        return ""
+    if isinstance(value, dict):
+        return {k: as_mat(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [as_mat(v) for v in value]
+    return value
+
+
 def test_csv_reads_back_exactly(exported):
     for row, run in runs_of(exported["csv"]):
         path = exported["csv"] / row["file"]
@@ -139,7 +150,7 @@ def test_mat_reads_back_exactly_with_scipy(exported):
         raw = loadmat(exported["mat"] / row["file"])["metadata"][0, 0]
         assert raw["seed"].dtype == np.int64  # a 64-bit seed is kept exact
         assert raw["run_index"].dtype == np.float64  # small integers are doubles
-        assert plain(mat["events"]) == run.events
+        assert plain(mat["events"]) == as_mat(run.events)  # run_end's quality has nulls and empty lists
         rec = mat["recording"]
         assert (bool(rec["complete"]), bool(rec["recovered"]), rec["n_ticks"]) == (True, False, run.n_ticks)
         assert rec["start_time_ns"] == run.start_time_ns and list(rec["columns"]) == list(TICK_FIELDS)

@@ -100,3 +100,37 @@ def test_a_run_below_the_plans_limits_is_marked_in_recording_console_and_analysi
     skipped = [line for line in stdout.splitlines() if "measurement-01.mcap" in line]
     assert len(skipped) == 1 and "skipped" in skipped[0] and "below quality" in skipped[0]
     assert "--exclude-below-quality" in skipped[0]
+
+
+def test_a_real_time_run_through_the_platform_process_is_judged_from_its_own_signals(station, short_plan, tmp_path):
+    """Every figure that applies is judged (no display here), and the recorded verdict is the one the
+    recording's own signals give: the platform figure recomputed from the recorded setpoints and states."""
+    from hoexp.experiment.quality import figures_of, judge, platform_extra_lag_ms
+    from hoexp.experiment.run import RunSpec, execute_run
+    from hoexp.sim.closed_loop import remnant_gain
+    from hoexp.sim.sources import ModelPilotSource
+    from hoexp.station.realtime import RealTimeClock
+
+    _, link, _ = station
+    plan = load_plan(short_plan)
+    link.require_alive(5.0)
+    spec = RunSpec(plan, short_plan.read_text(), plan_sha256(short_plan), "1", "C3", "measurement", 1, clock="realtime")
+    source = ModelPilotSource(plan, "C3", k_n=remnant_gain(plan, "C3", 0.1))
+    result = execute_run(spec, tmp_path / "run.mcap", source, link, clock=RealTimeClock(plan.timing.tick_rate_hz))
+    run = read_run(result.path)  # completed, or invalid on a machine so loaded that the platform fell silent
+    quality, s = run.end_event["quality"], run.signals
+    assert quality == result.quality
+    figures = quality["figures"]
+    lag = platform_extra_lag_ms(s["setpoint_yaw"], s["platform_yaw"], plan.platform, plan.timing.dt_s)
+    assert lag is not None and figures["platform_extra_lag_ms"] == lag and lag % 10.0 == 0.0  # whole ticks
+    late = int((s["tick_lateness"] > plan.quality.late_tick_ms / 1e3).sum())
+    assert figures["late_ticks"] == late and figures["overruns"] == run.end_event["overruns"]
+    assert figures["dropped_frame_fraction"] is None and figures["display_lag_p95_ms"] is None
+    again = judge(
+        figures_of(ticks=run.n_ticks, overruns=figures["overruns"], late_ticks=late, platform_extra_lag_ms=lag),
+        plan.quality,
+    )
+    assert again == quality
+    print(
+        f"platform {lag} ms behind the model, {late} late ticks, {figures['overruns']} overruns: {quality['verdict']}"
+    )
