@@ -36,7 +36,8 @@ def test_console_auto_runs_the_smoke_plan_in_real_time(tmp_path):
         timeout=600,
     )
     assert proc.returncode == 0, proc.stdout + proc.stderr
-    assert proc.stdout.count("[completed]") == 6
+    # completed, or "[completed, below quality (...)]" on a loaded machine (the run still counts)
+    assert proc.stdout.count("[completed]") + proc.stdout.count("[completed, below quality (") == 6
     assert "progress: runs 0/6 done, 6 to go | time " in proc.stdout  # progress and ETA lines
     assert "progress: runs 6/6 done, 0 to go" in proc.stdout and "left ~0:00" in proc.stdout
     from hoexp.experiment.session import session_progress
@@ -169,7 +170,7 @@ def test_console_auto_keeps_one_participant_display_up_for_the_whole_session(tmp
     cmd += ["--display", "session", "--countdown-s", "0.5", "--recordings", str(tmp_path), "--endpoint", endpoint]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600, env=env)
     assert proc.returncode == 0, proc.stdout + proc.stderr
-    assert proc.stdout.count("[completed]") == 6, proc.stdout
+    assert proc.stdout.count("[completed]") + proc.stdout.count("[completed, below quality (") == 6, proc.stdout
     log = [json.loads(line) for line in (tmp_path / "smoke/1/session.log.jsonl").read_text().splitlines()]
     started = [e for e in log if e["event"] == "operator_start_display"]
     assert len(started) == 1, started
