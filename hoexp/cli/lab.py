@@ -1,19 +1,22 @@
-"""``hoexp router`` and ``hoexp lab-config``: a station spread over a lab network (TLS with a
-certificate per role, the router's access control; docs/security.md)."""
+"""``hoexp router`` (the station's dedicated zenoh router, on loopback or a lab network) and
+``hoexp lab-config``: a station spread over a lab network (TLS with a certificate per role, the
+router's access control; docs/security.md)."""
 
 from __future__ import annotations
 
+from hoexp.cli.common import zenoh_args
 from hoexp.errors import UsageError
 
 
 def add_parsers(sub) -> None:
-    p = sub.add_parser("router", help="the station's zenoh router for a lab network (TLS, access control by role)")
-    p.add_argument(
-        "--zenoh-config",
-        required=True,
-        metavar="FILE",
-        help="the router's zenoh config (JSON5), e.g. router.json5 of `hoexp lab-config`",
+    p = sub.add_parser(
+        "router",
+        help="the station's zenoh router: owns the endpoint, every other process is its client",
+        description="Listens on the station's endpoint and holds the token hoexp/<station>/router/alive; does "
+        "nothing else, so no other process carries the station's connection. The console starts one if none runs. "
+        "On a lab network give the router's config (TLS, access control by role). See docs/station.md.",
     )
+    zenoh_args(p)
     p.set_defaults(func=cmd_router, extra="station")
 
     p = sub.add_parser(
@@ -47,18 +50,11 @@ def cmd_router(args) -> int:
     import signal
     import threading
 
-    from hoexp.station.transport import open_session
+    from hoexp.station.router import serve_router
 
     stop = threading.Event()
     signal.signal(signal.SIGTERM, lambda *a: stop.set())
-    session = open_session(config_file=args.zenoh_config)
-    print(f"router ready: {args.zenoh_config} (zenoh id {session.info.zid()})", flush=True)
-    try:
-        stop.wait()
-    except KeyboardInterrupt:
-        pass
-    session.close()
-    return 0
+    return serve_router(args.endpoint, args.station, args.zenoh_config, stop, lambda text: print(text, flush=True))
 
 
 def cmd_lab_config(args) -> int:

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import signal
 import subprocess
 import sys
@@ -22,10 +23,10 @@ from pathlib import Path
 
 from hoexp.console import estimate as est
 from hoexp.console import journal as jr
+from hoexp.console import keeper as kp
 from hoexp.console import views
 from hoexp.console.auto import run_auto
 from hoexp.console.live import Health, check_analysis, check_status
-from hoexp.console.processes import OwnedProcess
 from hoexp.errors import ExitStatus, FaultError, HoexpError
 from hoexp.experiment.run import parse_run_id, run_id
 from hoexp.experiment.session import NextRun, check_reason, journal, scan_condition, session_progress, skip_slot
@@ -33,7 +34,7 @@ from hoexp.plan import Plan
 from hoexp.plan.names import check_name
 from hoexp.recording.lock import SessionLock
 from hoexp.recording.paths import run_folder
-from hoexp.station.transport import decode_json, key, open_session, publish_json
+from hoexp.station.transport import decode_json, key, publish_json
 
 
 class ConsoleController:
@@ -102,7 +103,19 @@ class ConsoleController:
         self.runs_since_break = jr.runs_since_break(events)
         self.notes = jr.notes_of(events)
         self.details = jr.load_details(self.session_dir)
-        self.zsession = open_session(endpoint)
+        self.router, self.platform, self.display = kp.owned_processes(self)
+        self.zsession = None
+        self.zsession = kp.connect(endpoint, self.router)
+        try:
+            self._subscribe(station)
+        except BaseException:
+            self.zsession.close()
+            self.router.stop()
+            raise
+
+    def _subscribe(self, station: str) -> None:
+        self.is_client = kp.connected_routers(self.zsession) > 0
+        """A client of the station's router (the health panel then watches that connection)."""
         live = self.zsession.liveliness()
         self._subs = [
             self.zsession.declare_subscriber(key(station, "loop", "status"), self._on_status),
@@ -110,22 +123,15 @@ class ConsoleController:
             self.zsession.declare_subscriber(key(station, "analysis", "error"), self._on_error),
             *(
                 live.declare_subscriber(key(station, part, "alive"), self._token(part), history=True)
-                for part in ("platform", "analysis", "display")
+                for part in ("platform", "analysis", "display", "router")
             ),
         ]
         self.display_session = _option(self.loop_args, "--display") == "session"
         """The loop draws on the participant's display process (``--display session``), which the
         console keeps up for the whole session."""
-        self.platform, self.display = (
-            OwnedProcess(
-                part,
-                self._hoexp(part, str(self.plan_path)),
-                lambda part=part: getattr(self.health, f"{part}_alive"),
-                key(station, part, "alive"),
-                self.session_dir,
-            )
-            for part in ("platform", "display")
-        )
+        self.keeper = kp.Keeper((self.router, self.platform, self.display), self.log, lambda: self.zsession is None)
+        """Restarts the router, platform or display started here when one dies (bounded)."""
+        self.keeper.start()
 
     # -- zenoh callbacks (zenoh's threads; each only replaces a reference) ---------------------
     def _on_status(self, sample) -> None:
@@ -179,7 +185,10 @@ class ConsoleController:
     def start_platform(self, timeout_s: float = 20.0) -> None:
         """The station's processes for this session: the platform stand-in and, with ``--display
         session``, the participant's display (each used if it runs already, else started here; on a
-        lab network waited for). The display then shows 'waiting' until the first run."""
+        lab network waited for). The display then shows 'waiting' until the first run. With the
+        connection to the station lost, the router (if it is this console's to run) comes first."""
+        if kp.link_state(self) == "lost" and not os.environ.get("HOEXP_ZENOH_CONFIG"):
+            kp.start_router(self.router, lambda: kp.link_state(self) != "lost", timeout_s)
         self.platform.ensure(timeout_s)
         if self.display_session:
             self.display.ensure(timeout_s)
@@ -199,6 +208,9 @@ class ConsoleController:
             raise HoexpError(f"run {self.current.run_id} is still going; abort it first")
         if self.ended is not None:
             raise HoexpError(f"the session was ended ({self.ended or 'no reason given'}); open it again to go on")
+        if (refused := kp.motion_refusal(self, nxt)) is not None:
+            journal(self.session_dir, f"operator_{action}_refused", condition=nxt.condition, run_id=nxt.run_id)
+            raise HoexpError(refused)
         extra = {"reason": check_reason(reason)} if action != "start" or reason else {}
         journal(
             self.session_dir, f"operator_{action}", condition=nxt.condition, run_id=nxt.run_id, why=nxt.why, **extra
@@ -224,6 +236,7 @@ class ConsoleController:
         self.status = {"state": "starting", "run_id": nxt.run_id, "condition": nxt.condition, "t": 0.0}
         self.break_until = None
         pass_fds, env = self.lock.pass_to_child()
+        env.update(kp.CHILD_ENV)
         self._run_started = time.monotonic()
         self.loop_proc = subprocess.Popen(
             cmd,
@@ -420,6 +433,7 @@ class ConsoleController:
             self.platform.stop,
             *(s.undeclare for s in self._subs),
             self.zsession.close,
+            self.router.stop,
         ]
         try:
             for step in steps:

@@ -106,6 +106,8 @@ class Health:
     platform_alive: bool = False
     analysis_alive: bool = False
     display_alive: bool = False
+    router_alive: bool = False
+    """``hoexp router``'s token (the station's dedicated router)."""
     analysis: OrderedDict = field(default_factory=OrderedDict)
     """Run ("C3 measurement-02") -> its last analysis result or error."""
     dropped: int = 0

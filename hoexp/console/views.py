@@ -23,13 +23,32 @@ def run_text(ctl) -> str:
 
 
 def health_text(ctl) -> str:
+    """The health panel: the connection to the station first (a lost one is not a dead process:
+    every token is gone with it, so no process is named), then each process by its token."""
+    from hoexp.console.keeper import link_state
+
     st, h = ctl.status, ctl.health
-    parts = [
-        f"platform {'alive' if h.platform_alive else 'NOT alive'}",
-        f"analysis {'alive' if h.analysis_alive else 'not running'}",
-    ]
-    if ctl.display_session:
-        parts.insert(1, f"display {'alive' if h.display_alive else 'NOT alive'}")
+    link = link_state(ctl)
+    given_up = ctl.keeper.given_up
+    if link == "lost":
+        ours = ctl.router.proc is not None and "router" not in given_up and not ctl.router.stopped
+        parts = [
+            f"connection to the station LOST (no router on {ctl.endpoint}): "
+            + ("the console restarts its router" if ours else "press p to start a router"),
+            "platform, display, analysis: unknown while the connection is lost",
+        ]
+    else:
+        parts = [
+            "router alive"
+            if link == "ok"
+            else "router: not `hoexp router` (a process started before the console holds the endpoint: "
+            "if it stops, the station's connection is lost)",
+            f"platform {'alive' if h.platform_alive else 'NOT alive (p starts it)'}",
+            f"analysis {'alive' if h.analysis_alive else 'not running'}",
+        ]
+        if ctl.display_session:
+            parts.insert(2, f"display {'alive' if h.display_alive else 'NOT alive (p starts it)'}")
+    parts += [f"{name}: restarts given up (p)" for name in given_up]
     if st.get("state") == "running":
         late = st.get("max_lateness_ms")
         parts.append(f"tick lateness {late:.2f} ms" if late is not None else "tick lateness -")

@@ -236,6 +236,15 @@ INTERFACES: dict[str, Interface] = {
             "declared while the analysis service runs",
             "a liveliness token, no payload",
         ),
+        Interface(
+            "router/alive",
+            "router",
+            "token",
+            "",
+            "",
+            "declared while `hoexp router` (the station's dedicated router) runs",
+            "a liveliness token, no payload",
+        ),
     )
 }
 """Every key of a station, in the order of ``docs/interfaces.md``."""

@@ -1,12 +1,24 @@
 """Zenoh sessions and key expressions of a hoexp station (the one place they are defined).
 
 Defaults are loopback-only: multicast and gossip scouting off, and one endpoint
-``tcp/127.0.0.1:7447``. The first process of a station opens it in router mode (it listens
-there and routes between the others); every later process cannot bind the port and connects
-to it in client mode. Peers connected to a common peer do not route for each other, hence
-the router; in a deployment (docker/) a standalone zenoh router plays that part. A zenoh config file
-(``--zenoh-config`` / ``HOEXP_ZENOH_CONFIG``) replaces these defaults, for example to point
-every process at a router that spans machines (see docs/security.md for access control).
+``tcp/127.0.0.1:7447``, where the station's router listens: ``hoexp router`` (the dedicated
+router, :mod:`hoexp.station.router`, which the operator console starts if none runs). Every
+other process connects to it in client mode, so none of them carries the others' connection:
+one that dies takes only itself down, and clients reconnect by themselves to a router that is
+started again. How a process opens its session (:data:`MODE_ENV`):
+
+* ``auto`` (the default, a command started by hand): a client of the running router; if nothing
+  listens on the endpoint, it becomes the router itself (as every version before did), so that a
+  station of standalone commands needs no extra process. The console then finds no dedicated
+  router and says so (docs/station.md): start ``hoexp router`` first for a station by hand.
+* ``client`` (every process the console starts): a client only, waiting up to
+  :data:`CLIENT_WAIT_S` for the router; never the router, so a child started while the router is
+  being restarted cannot take the endpoint.
+* ``router`` (``hoexp router``): listen on the endpoint, refused if it is taken.
+
+A zenoh config file (``--zenoh-config`` / ``HOEXP_ZENOH_CONFIG``) replaces all of this, for
+example to point every process at a router that spans machines (see docs/security.md for access
+control).
 
 Key expressions, their publishers, encodings and schemas: the one table
 :data:`hoexp.interfaces.INTERFACES` (docs/interfaces.md; who may put each on a lab network:
@@ -31,6 +43,7 @@ key                                    payload         meaning
 ``hoexp/<station>/display/alive``      liveliness      token held while ``hoexp display`` runs
 ``hoexp/<station>/analysis/summary``   JSON            critical c, selected orders and VAF per c
 ``hoexp/<station>/analysis/error``     JSON            {path, error}
+``hoexp/<station>/router/alive``       liveliness      token held while ``hoexp router`` runs
 =====================================  ==============  ==================================
 """
 
@@ -48,6 +61,13 @@ from hoexp.plan.names import check_name
 
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
 DEFAULT_STATION = "lab"
+MODE_ENV = "HOEXP_ZENOH_MODE"
+"""How :func:`open_session` opens a loopback session: ``auto`` (unset), ``client`` or ``router``."""
+MODES = ("auto", "client", "router")
+CLIENT_WAIT_S = 10.0
+"""How long a ``client`` waits for the station's router (one being restarted takes a second or two)."""
+_RETRY = {"period_init_ms": 200, "period_max_ms": 1000, "period_increase_factor": 2}
+"""Reconnection to a router that went away: tried every 0.2-1 s (zenoh's default backs off to 4 s)."""
 MOTION = struct.Struct(MOTION_FORMAT)
 """Setpoints (loop -> platform) and states (platform -> loop), 56 bytes little-endian: the run's
 16-byte token, the tick k (of the setpoint; in a state, of the setpoint applied last), the run
@@ -65,7 +85,7 @@ def key(station: str, *parts: str) -> str:
     return "/".join(("hoexp", station) + parts)
 
 
-def _config(mode: str, listen: list[str], connect: list[str]):
+def _config(mode: str, listen: list[str], connect: list[str], wait_s: float = 0.0):
     import zenoh
 
     c = zenoh.Config()
@@ -74,6 +94,9 @@ def _config(mode: str, listen: list[str], connect: list[str]):
     c.insert_json5("scouting/gossip/enabled", "false")
     c.insert_json5("listen/endpoints", json.dumps(listen))
     c.insert_json5("connect/endpoints", json.dumps(connect))
+    if connect:
+        c.insert_json5("connect/timeout_ms", json.dumps(int(wait_s * 1000)))
+        c.insert_json5("connect/retry", json.dumps(_RETRY))
     return c
 
 
@@ -98,8 +121,14 @@ def _resolve_tls_paths(config, folder: str, config_file: str) -> None:
         config.insert_json5(f"transport/link/tls/{name}", json.dumps(path))
 
 
-def open_session(endpoint: str | None = None, config_file: str | None = None):
-    """Open a zenoh session for a hoexp process (loopback-only unless a config file says otherwise)."""
+def open_session(
+    endpoint: str | None = None, config_file: str | None = None, *, mode: str | None = None, wait_s: float | None = None
+):
+    """Open a zenoh session for a hoexp process (loopback-only unless a config file says otherwise).
+
+    `mode` (default: ``$HOEXP_ZENOH_MODE``, else ``auto``) is one of :data:`MODES`, see the module's
+    text; `wait_s` is how long a ``client`` waits for the router (default :data:`CLIENT_WAIT_S`;
+    ``auto`` only looks once). A config file overrides both."""
     import zenoh
 
     config_file = config_file or os.environ.get("HOEXP_ZENOH_CONFIG")
@@ -122,14 +151,47 @@ def open_session(endpoint: str | None = None, config_file: str | None = None):
             f"zenoh endpoint {endpoint!r} is not on loopback; to reach other machines use a "
             "zenoh config file (--zenoh-config) that also sets access control (docs/security.md)"
         )
+    mode = mode or os.environ.get(MODE_ENV) or "auto"
+    if mode not in MODES:
+        raise HoexpError(f"{MODE_ENV}={mode!r}: allowed {', '.join(MODES)}")
+    if mode == "router":
+        try:
+            return zenoh.open(_config("router", [endpoint], []))
+        except Exception as exc:
+            raise HoexpError(
+                f"cannot listen on {endpoint}: another process holds it (a router of this station runs "
+                f"already?) ({_short(exc)})"
+            ) from None
+    wait = (CLIENT_WAIT_S if wait_s is None else wait_s) if mode == "client" else 0.0
     try:
+        return zenoh.open(_config("client", [], [endpoint], wait))
+    except Exception as exc:
+        if mode == "client":
+            raise HoexpError(
+                f"no router of the station on {endpoint} within {wait:g} s (start `hoexp router "
+                f"--endpoint {endpoint}`, or the console, which starts it) ({_short(exc)})"
+            ) from None
+    try:  # auto, nothing listens: this process is the router (a station of commands started by hand)
         return zenoh.open(_config("router", [endpoint], []))
     except Exception:
-        pass  # another process of the station is the router already: connect to it
+        pass  # another process became the router meanwhile: connect to it
     try:
-        return zenoh.open(_config("client", [], [endpoint]))
+        return zenoh.open(_config("client", [], [endpoint], CLIENT_WAIT_S))
     except Exception as exc:
-        raise HoexpError(f"cannot open a zenoh session on {endpoint} ({exc})") from None
+        raise HoexpError(f"cannot open a zenoh session on {endpoint} ({_short(exc)})") from None
+
+
+def _short(exc: BaseException) -> str:
+    """Zenoh's error text without its source location."""
+    return str(exc).split(" at /")[0].strip()
+
+
+def connected_routers(session) -> int:
+    """How many routers a client session is connected to now (0: it lost its station)."""
+    try:
+        return len(list(session.info.routers_zid()))
+    except Exception:  # noqa: BLE001 - a closed session
+        return 0
 
 
 def key_suffix(key_expr) -> str:

@@ -235,7 +235,7 @@ def test_every_key_hoexp_uses_is_in_the_table_and_the_lab_roles_come_from_it():
 
     for name, role in ROLES.items():
         assert role.puts == role_keys(name) and role.tokens == role_keys(name, "token")
-    assert {i.publisher for i in INTERFACES.values()} <= set(ROLES)
+    assert {i.publisher for i in INTERFACES.values()} <= set(ROLES) | {"router"}  # the router's own token
     for i in INTERFACES.values():
         assert (i.kind == "token") == (i.encoding == "" == i.schema)
         if i.encoding == "application/json":
@@ -475,7 +475,7 @@ def test_messages_of_a_real_station_match_the_shipped_schemas(short_plan, tmp_pa
         seen.setdefault(k, []).append(check_message(k, enc, payload))
     assert ours["motion/setpoint"] == 2
     display_keys = {k for k in INTERFACES if k.startswith("display/")}  # no session display in this run
-    assert set(seen) == set(INTERFACES) - {"platform/alive", "analysis/alive"} - display_keys, set(seen)
+    assert set(seen) == set(INTERFACES) - {"platform/alive", "analysis/alive", "router/alive"} - display_keys, set(seen)
     assert len(seen["motion/setpoint"]) >= 350 and len(seen["platform/state"]) >= 350  # 100 Hz over 3.56 s
     statuses = [m["state"] for m in seen["loop/status"]]
     assert statuses.count("running") >= 15 and statuses[-1] == "idle"
