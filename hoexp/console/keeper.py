@@ -82,8 +82,9 @@ class Keeper:
         restarted = []
         for p in self.owned:
             if self._given_up_proc.get(p.name) is not None and p.proc is not self._given_up_proc[p.name]:
-                self._given_up_proc.pop(p.name)  # the operator started it again: watch the new one
+                self._given_up_proc.pop(p.name)  # the operator started it again: watch the new one, afresh
                 self.given_up.pop(p.name, None)
+                self._restarts[p.name].clear()
             status = p.died()
             if status is None or p.name in self.given_up:
                 continue
