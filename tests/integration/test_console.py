@@ -90,7 +90,8 @@ def test_tui_starts_and_records_a_run_by_key(tmp_path):
     assert (tmp_path / "smoke/2/C3/training-01.mcap").is_file()
     assert (tmp_path / "smoke/2/C3/training-01-a2.mcap").is_file()
     events = [json.loads(line)["event"] for line in (tmp_path / "smoke/2/session.log.jsonl").read_text().splitlines()]
-    assert events[:2] == ["operator_start", "run_end"] and "operator_repeat" in events
+    assert events[0] == "operator_start_router"  # no router ran on the test's port: the console started one
+    assert events[1:3] == ["operator_start", "run_end"] and "operator_repeat" in events
 
 
 def test_loop_process_with_display_records_a_run(tmp_path):
