@@ -39,6 +39,12 @@ def add_parsers(sub) -> None:
         "--recordings", default="recordings", metavar="DIR", help="recordings root folder (default: %(default)s)"
     )
     _loop_options(p)
+    p.add_argument(
+        "--reason-from-stdin",
+        action="store_true",
+        help="(used by the console) after a stop, wait up to 120 s for the reason, a JSON line "
+        '{"reason": "..."} on stdin, for the recording\'s run_end; end of stdin (the console gone) stops the run',
+    )
     zenoh_args(p)
     p.set_defaults(func=cmd_run, extra="station")
 
@@ -165,6 +171,7 @@ def _opts(args):
         joystick_index=args.joystick,
         joystick_axis=args.axis,
         invert=args.invert,
+        reason_from_stdin=getattr(args, "reason_from_stdin", False),
     )
 
 
@@ -192,16 +199,21 @@ def cmd_run(args) -> int:
 
     _check_pilot_and_display(args)
 
-    # The console's abort (SIGTERM) may come while this process starts: from here on it ends the
-    # process with an 'aborted' result line like an abort during the run (run_one handles that one).
-    signal.signal(signal.SIGTERM, _terminated)
+    # The console's abort (SIGTERM), Ctrl-C (SIGINT) or a closed terminal (SIGHUP) may come while this
+    # process starts: from here on they end the process with an 'aborted' result line (run_one handles
+    # those during the run: motion first, hoexp.station.stopping).
+    for signum in (signal.SIGTERM, signal.SIGINT, signal.SIGHUP):
+        signal.signal(signum, _terminated)
     try:
         return _cmd_run(args)
     except KeyboardInterrupt:
         from hoexp.experiment.run import run_id
 
         out = dict(run_id=run_id(args.kind, args.index, args.attempt), condition=args.condition, run_kind=args.kind)
-        out.update(subject=args.subject, status="aborted", reason="interrupted before the run began")
+        what = {signal.SIGTERM: "SIGTERM", signal.SIGHUP: "SIGHUP (terminal closed)"}.get(
+            _TERMINATED[0] if _TERMINATED else signal.SIGINT, "SIGINT (Ctrl-C)"
+        )
+        out.update(subject=args.subject, status="aborted", reason=f"{what} before the run began")
         out.update(rms_e_deg=float("nan"))
         print(json.dumps(out), flush=True)
         return 130
@@ -218,7 +230,8 @@ def _cmd_run(args) -> int:
 
     if _TERMINATED:  # a SIGTERM during the imports that a library swallowed
         raise KeyboardInterrupt
-    signal.signal(signal.SIGTERM, loop._interrupt)  # sets loop.ABORTED, checked before the first tick
+    for signum in (signal.SIGTERM, signal.SIGINT, signal.SIGHUP):
+        signal.signal(signum, loop._interrupt)  # sets loop.ABORTED, checked before the first tick
 
     path, plan, text, sha = load_plan_arg(args.plan)
     if args.condition not in plan.conditions:

@@ -3,6 +3,13 @@
 :func:`execute_run` is shared by the headless session (fast clock), the real-time station
 and tests. It writes the ``run_start`` and ``run_end`` events; the run's RMS tracking error
 over the measurement window (the participant's feedback) is in the ``run_end`` event.
+
+A run stopped early (a :class:`~hoexp.sim.clock.StopRequest`: the operator, a signal) ramps the
+platform to neutral while the ticks go on (:func:`~hoexp.sim.clock.run_ticks`), and is recorded
+with three events: ``stop_requested`` at the tick that saw the request (its setpoint is the first
+step of the ramp), ``stopped`` once neutral was sent (the platform is then released and the
+file flushed), and ``run_end`` with status ``aborted`` and the reason (the operator's, which
+may come seconds later, or what stopped it: "SIGTERM", "SIGINT (Ctrl-C)", ...).
 """
 
 from __future__ import annotations
@@ -12,6 +19,7 @@ import hashlib
 import math
 import re
 import sys
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -22,7 +30,7 @@ from hoexp.errors import RecordingError
 from hoexp.plan import Plan
 from hoexp.recording import RunWriter
 from hoexp.recording.threaded import ThreadedWriter
-from hoexp.sim.clock import FastClock, StopRun, run_ticks, warm_up
+from hoexp.sim.clock import FastClock, StopRequest, StopRun, run_ticks, warm_up
 from hoexp.sim.signals import TickSample
 from hoexp.sim.tick import TrackingLoop
 
@@ -115,8 +123,10 @@ class RunResult:
 class _RecordingSink:
     """Turns the batch-of-one samples into scalars, writes them, accumulates e^2 in the window."""
 
-    def __init__(self, writer: RunWriter, on_tick=None, period_s: float = float("inf")):
+    def __init__(self, writer: RunWriter, on_tick=None, period_s: float = float("inf"), stop=None):
         self.writer = writer
+        self.stop = stop
+        self.stop_noted = False
         self.on_tick = on_tick
         self.period_s = period_s
         self.overruns = 0
@@ -135,8 +145,17 @@ class _RecordingSink:
         if s.in_window:
             self.sum_e2 += s.e * s.e
             self.n_window += 1
+        if self.stop is not None and self.stop.k == s.k and not self.stop_noted:
+            self.note_stop(s.t)
         if self.on_tick is not None:
             self.on_tick(s)
+
+    def note_stop(self, t: float) -> None:
+        """The ``stop_requested`` event: the tick that saw the request, what asked, how long ago."""
+        stop = self.stop
+        self.stop_noted = True
+        age_ms = (time.perf_counter() - stop.at_s) * 1e3 if stop.at_s is not None else None
+        self.writer.write_event(t, "stop_requested", level="WARNING", k=stop.k, what=stop.what, request_age_ms=age_ms)
 
     @property
     def rms_e(self) -> float:
@@ -154,6 +173,8 @@ def execute_run(
     flush_interval_s: float = 1.0,
     on_start=None,
     end_details=None,
+    stop: StopRequest | None = None,
+    stop_reason=None,
 ) -> RunResult:
     """Run and record one run to `path` (never overwritten).
 
@@ -177,8 +198,18 @@ def execute_run(
         clock) after the ``run_start`` event, e.g. to record the session display's frames.
     end_details : callable, optional
         Called before the ``run_end`` event; the dict it returns is added to that event's details.
+    stop : StopRequest, optional
+        Set (by a signal handler, another thread, `on_tick`) to stop the run: the platform ramps to
+        neutral from the next tick on, the ticks are recorded through the ramp, the platform is
+        released, and the run ends as ``aborted``.
+    stop_reason : callable, optional
+        ``stop_reason(stop) -> str``, called after the ramp and the release (it may wait, e.g. for
+        the operator's typed reason; the file is flushed meanwhile): the ``run_end`` reason.
+        Default: what stopped it (``stop.what``).
     """
     clock = clock or FastClock()
+    if stop is not None:
+        stop.armed = True  # a request from now on is seen by the first tick (nothing moves before it)
     loop = TrackingLoop(spec.plan, spec.condition)
     realtime = not isinstance(clock, FastClock)
     if realtime:
@@ -207,24 +238,28 @@ def execute_run(
             seed=spec.seed,
             clock=getattr(clock, "name", ""),
         )
-        sink = _RecordingSink(writer, on_tick, period_s=getattr(clock, "period_s", float("inf")))
+        sink = _RecordingSink(writer, on_tick, period_s=getattr(clock, "period_s", float("inf")), stop=stop)
         if on_start is not None:
             on_start(writer)
         try:
-            run_ticks(loop, source, platform, clock, sink)
-        except StopRun as stop:
-            status, reason = "invalid", stop.reason
-            writer.write_event(sink.ticks * loop.dt_s, "fault", level="ERROR", reason=stop.reason)
+            run_ticks(loop, source, platform, clock, sink, stop=stop)
+        except StopRun as fault:
+            status, reason = "invalid", fault.reason
+            writer.write_event(sink.ticks * loop.dt_s, "fault", level="ERROR", reason=fault.reason)
         except RecordingError as failure:  # the disk failed under the writer: stop now, seal the file
             status, reason = "invalid", f"recording failed: {failure}"
             recording_error = str(failure)
             writer.write_event(sink.ticks * loop.dt_s, "fault", level="ERROR", reason=reason)
-        except KeyboardInterrupt:
-            status, reason = "aborted", "interrupted by the operator (Ctrl-C)"
+        except KeyboardInterrupt:  # an interrupt the stop path did not catch (no StopRequest given)
+            status = "aborted"
+            reason = (stop.what if stop is not None and stop.what else "") or "SIGINT (Ctrl-C)"
             writer.write_event(sink.ticks * loop.dt_s, "fault", level="WARNING", reason=reason)
             _end(writer, sink, loop, status, reason, clock, end_details)
             raise
-        if loop.nonfinite_stick_ticks:
+        if stop is not None and stop.k is not None:  # stopped early, the platform back at neutral
+            status = "aborted"
+            reason = _stopped(writer, sink, loop, stop, platform, stop_reason)
+        if loop.nonfinite_stick_ticks and status != "aborted":
             status = "invalid"
             reason = f"{loop.nonfinite_stick_ticks} ticks had a non-finite stick value (replaced by 0)"
             writer.write_event(sink.ticks * loop.dt_s, "fault", level="ERROR", reason=reason)
@@ -264,6 +299,25 @@ def _pause_gc() -> None:
 def _resume_gc() -> None:
     gc.enable()
     gc.unfreeze()
+
+
+def _stopped(writer, sink, loop, stop: StopRequest, platform, stop_reason) -> str:
+    """After the ramp: the ``stopped`` event (flushed), the platform released, then the reason."""
+    t = sink.ticks * loop.dt_s
+    if not sink.stop_noted:  # seen at a tick that was not run (nothing moved: no ramp)
+        sink.note_stop(stop.k * loop.dt_s)
+    writer.write_event(
+        t,
+        "stopped",
+        level="WARNING",
+        k=stop.ramp_end_k,
+        what=stop.what,
+        ramp_ticks=(stop.ramp_end_k or sink.ticks) - stop.k,
+        later_requests=list(stop.later),
+    )
+    platform.release()
+    reason = stop_reason(stop) if stop_reason is not None else stop.what
+    return reason or stop.what or "stopped"
 
 
 def _end(writer, sink, loop, status, reason, clock, end_details=None) -> None:

@@ -3,6 +3,14 @@
 :func:`run_ticks` is the one driver loop: observe, let the stick source act, step the
 world, exchange the motion setpoint with the platform, hand the sample to a sink. The clock
 decides only *when* each tick starts, and measures how late it started.
+
+Stopping a run early (the operator's abort, a signal) is one path for every clock: whoever
+wants the run stopped calls :meth:`StopRequest.request` (from a signal handler or any thread:
+it only assigns). The driver looks at it once per tick: at the first tick that sees it, the
+platform is told to :meth:`~PlatformPort.stop` (that tick's setpoint is the first step of the
+raised-cosine ramp to neutral from the last setpoint sent), the ticks go on, recorded, through
+the ramp, and the run ends once the platform reports :attr:`~PlatformPort.stopped`; a later
+request during the ramp is noted, never skips it.
 """
 
 from __future__ import annotations
@@ -37,6 +45,16 @@ class PlatformPort(Protocol):
     def last_sent(self) -> np.ndarray:
         """What was really sent at the last step (a link may send a ramp to neutral instead)."""
 
+    def stop(self) -> None:
+        """Return to neutral: the next steps send the ramp from :attr:`last_sent` to neutral."""
+
+    @property
+    def stopped(self) -> bool:
+        """True once :meth:`stop` was called and neutral was sent (at once if nothing moved)."""
+
+    def release(self) -> None:
+        """Hand the platform back after a run (its own return to neutral takes over)."""
+
     @property
     def alive(self) -> bool:
         """True while the platform is there (the model always is)."""
@@ -67,6 +85,42 @@ class StopRun(Exception):
         self.reason = reason
 
 
+class StopRequest:
+    """A request to end the run early, set from a signal handler or another thread.
+
+    :meth:`request` only assigns (safe in a signal handler while ticks run); :func:`run_ticks`
+    looks once per tick and fills :attr:`k` (the tick that saw the request: its setpoint is the
+    first step of the ramp to neutral) and :attr:`ramp_end_k`.
+    """
+
+    def __init__(self) -> None:
+        self.what: str | None = None
+        """What asked first ("SIGTERM", "SIGINT (Ctrl-C)", "the console: a", ...); None: no request."""
+        self.later: list[str] = []
+        """Requests that came after the first (noted; the ramp goes on)."""
+        self.at_s: float | None = None
+        """``time.perf_counter()`` of the first request."""
+        self.k: int | None = None
+        """The tick that saw the request (None: not seen, e.g. the run had ended)."""
+        self.ramp_end_k: int | None = None
+        """The first tick not run because the platform was back at neutral."""
+        self.armed = False
+        """True once the run has begun (set by the run, before its first tick): from then on a
+        request is seen by the ticks, and a signal handler must only call :meth:`request`."""
+
+    def request(self, what: str) -> None:
+        """Ask the run to stop (`what` stopped it); a second request is only noted."""
+        if self.what is None:
+            self.at_s = time.perf_counter()
+            self.what = what
+        else:
+            self.later.append(what)
+
+    @property
+    def requested(self) -> bool:
+        return self.what is not None
+
+
 def warm_up(loop: TrackingLoop, source, platform, ticks: int = 3) -> None:
     """Step the run's objects a few ticks off the clock, then reset them.
 
@@ -87,26 +141,37 @@ def run_ticks(
     clock,
     sink: Callable[[TickSample], None],
     n_ticks: int | None = None,
+    stop: StopRequest | None = None,
 ) -> int:
     """Drive `loop` for `n_ticks` ticks (default: the whole run); return the ticks done.
 
     `sink` receives each tick's :class:`TickSample` (arrays of shape (batch,)), with the
-    clock's lateness and the tick's compute time filled in.
+    clock's lateness and the tick's compute time filled in. With `stop`, a request makes the
+    platform return to neutral from the next tick on and ends the run once it is there (the
+    ramp is bounded: the platform's ``ramp_s``; a run that reaches its last tick first ends
+    there, and the platform's own return on release takes over).
     """
     loop.reset()
     n = loop.n_ticks if n_ticks is None else n_ticks
     clock.start()
     try:
-        return _ticks(loop, source, platform, clock, sink, n)
+        return _ticks(loop, source, platform, clock, sink, n, stop)
     finally:
         clock.stop()
 
 
-def _ticks(loop, source, platform: PlatformPort, clock, sink, n) -> int:
+def _ticks(loop, source, platform: PlatformPort, clock, sink, n, stop=None) -> int:
     perf = time.perf_counter
     for k in range(n):
         lateness = clock.wait(k)
         t0 = perf()
+        if stop is not None and stop.what is not None:  # one look per tick
+            if stop.k is None:
+                stop.k = k
+                platform.stop()
+            if platform.stopped:
+                stop.ramp_end_k = k
+                return k
         loop.report_platform(platform.latest_state())  # a link's newest state, arrived between ticks
         obs = loop.observe()
         stick = source.act(obs)

@@ -4,14 +4,85 @@ The same model runs in-process under the fast clock and inside the platform stan
 process (``hoexp platform``) in wall-clock time. It receives the motion setpoint of tick k
 (yaw, rate, acceleration after the washout) and returns the state the platform reports at
 tick k+1, i.e. the setpoint delayed by `delay_s` measured from that next tick.
+
+A run that is stopped early (the operator, a signal) returns the platform to neutral before it
+ends: :meth:`PlatformModel.stop` makes the next setpoints follow :func:`neutral_ramp` (a raised
+cosine from the last setpoint sent, :class:`NeutralRamp`) instead of the tick's, the same return
+the loop's zenoh link (:class:`~hoexp.station.platform_link.PlatformLink`) makes, so the fast
+clock, the tests and the station share one stop path.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
 from hoexp.plan import Platform
 from hoexp.sim.lti import DiscreteLTI, FractionalDelay, zoh_exact
+
+RAMP_S = 1.0
+"""Default duration of the return to neutral after a stop or a fault, s (bounded: nothing waits longer)."""
+
+
+def neutral_ramp(yaw0_deg, i: int, n: int, dt_s: float) -> np.ndarray:
+    """Step `i` of `n` of the raised-cosine ramp of yaw from `yaw0_deg` to 0: (yaw, rate, acc).
+
+    Parameters
+    ----------
+    yaw0_deg : float or ndarray (batch,)
+        Yaw where the ramp starts, deg.
+    i, n : int
+        Step of the ramp (0: the start, `n`: neutral) and its number of steps.
+    dt_s : float
+        Step period, s.
+
+    Returns
+    -------
+    ndarray (3,) for a float `yaw0_deg`, else (batch, 3)
+        Yaw deg, rate deg/s, acceleration deg/s^2 (0 at the last step).
+    """
+    s = min(i, n) / n
+    w = math.pi / (n * dt_s)
+    y0 = np.asarray(yaw0_deg, float)
+    yaw = y0 * 0.5 * (1 + math.cos(math.pi * s))
+    rate = -y0 * 0.5 * w * math.sin(math.pi * s)
+    acc = -y0 * 0.5 * w * w * math.cos(math.pi * s) if i < n else np.zeros_like(y0)
+    return np.stack([yaw, rate, acc], axis=-1)
+
+
+class NeutralRamp:
+    """The return of the setpoint to neutral, one step per tick, from the last setpoint sent.
+
+    Parameters
+    ----------
+    last_sent : ndarray (batch, 3)
+        The setpoint sent last (yaw deg, rate deg/s, acc deg/s^2); the ramp starts at its yaw.
+    ramp_s : float
+        Duration of the ramp, s.
+    dt_s : float
+        Tick period, s.
+
+    A platform already at neutral (everything sent was 0: a run without motion) needs no ramp:
+    :attr:`done` at once.
+    """
+
+    def __init__(self, last_sent, ramp_s: float, dt_s: float):
+        last = np.asarray(last_sent, float)
+        self.yaw0 = last[:, 0].copy()
+        self.n = max(1, round(ramp_s / dt_s))
+        self.dt_s = dt_s
+        self.i = self.n if not np.any(last) else 0
+
+    @property
+    def done(self) -> bool:
+        """True once the last step (neutral) was handed out."""
+        return self.i >= self.n
+
+    def next(self) -> np.ndarray:
+        """The next step's setpoint (batch, 3): step 1 at the first call, neutral from step n on."""
+        self.i = min(self.i + 1, self.n)
+        return neutral_ramp(self.yaw0, self.i, self.n, self.dt_s)
 
 
 class PlatformDynamics:
@@ -69,9 +140,11 @@ class PlatformModel:
         Tick period, s.
     batch : int
         Independent platforms stepped together.
+    ramp_s : float
+        Duration of the return to neutral after :meth:`stop`, s.
     """
 
-    def __init__(self, config: Platform, dt_s: float, batch: int = 1):
+    def __init__(self, config: Platform, dt_s: float, batch: int = 1, *, ramp_s: float = RAMP_S):
         if config.delay_s < dt_s - 1e-12:
             raise ValueError(
                 f"platform.delay_s = {config.delay_s} s is below one tick ({dt_s} s): "
@@ -80,6 +153,7 @@ class PlatformModel:
         self.config = config
         self.dt_s = dt_s
         self.batch = batch
+        self.ramp_s = ramp_s
         # The state reported at tick k+1 is the setpoint of time t_{k+1} - delay.
         self._delay = FractionalDelay(config.delay_s - dt_s, dt_s, (batch, 3))
         self.dynamics = PlatformDynamics(config, dt_s, batch)
@@ -100,13 +174,33 @@ class PlatformModel:
         self.dynamics.reset()
         self._state = np.zeros((self.batch, 3))
         self.last_sent = self._state
+        self._ramp: NeutralRamp | None = None
+
+    def stop(self) -> None:
+        """Return to neutral: from the next :meth:`step` on, the setpoints follow the ramp from the
+        last setpoint sent (the tick's are ignored); :attr:`stopped` once neutral was sent. A second
+        call changes nothing (the ramp goes on)."""
+        if self._ramp is None:
+            self._ramp = NeutralRamp(self.last_sent, self.ramp_s, self.dt_s)
+
+    @property
+    def stopped(self) -> bool:
+        """True once :meth:`stop` was called and the ramp has reached neutral."""
+        return self._ramp is not None and self._ramp.done
+
+    def release(self) -> None:
+        """Hand the platform back after a run (nothing to do in-process)."""
 
     def latest_state(self) -> np.ndarray:
         """The state returned by the last :meth:`step` (zeros after :meth:`reset`)."""
         return self._state
 
     def step(self, setpoint) -> np.ndarray:
-        """Take setpoint (batch, 3) of tick k; return the reported state (batch, 3) for tick k+1."""
+        """Take setpoint (batch, 3) of tick k; return the reported state (batch, 3) for tick k+1.
+
+        After :meth:`stop`, the ramp's setpoint is taken instead (and is :attr:`last_sent`)."""
+        if self._ramp is not None:
+            setpoint = self._ramp.next()
         self.last_sent = setpoint
         delayed = self._delay.step(setpoint)
         self._state = delayed if self._pure_delay else self.dynamics.apply(delayed)

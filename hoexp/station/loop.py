@@ -8,14 +8,16 @@ thread at the display's rate; ``--display session``: the ``hoexp display`` proce
 for the session, fed over zenoh, :mod:`hoexp.station.display_link`) and the zenoh status and
 announcement keys. Live status goes to ``hoexp/<station>/loop/status`` five times
 a second; the closed recording is announced on ``hoexp/<station>/recording/closed``.
-Exit status: 0 completed, 3 invalid, 130 aborted (SIGINT or SIGTERM end the run cleanly).
+Exit status: 0 completed, 3 invalid, 130 aborted. SIGTERM, SIGINT and SIGHUP stop a run motion
+first (:mod:`hoexp.station.stopping`): the platform ramps to neutral from the next tick, the
+ramp is recorded, the platform released, then the run is closed as aborted with the reason
+(the console's, read from stdin with ``--reason-from-stdin``, or the signal's name).
 """
 
 from __future__ import annotations
 
 import math
-import signal
-import threading
+import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -27,6 +29,7 @@ from hoexp.experiment.run import RunSpec, execute_run
 from hoexp.experiment.session import NextRun
 from hoexp.plan import Plan
 from hoexp.recording.paths import run_folder
+from hoexp.station import stopping
 
 EXIT_STATUS = {"completed": 0, "invalid": 3, "aborted": 130}
 DISPLAY_MODES = ("none", "window", "session")
@@ -47,6 +50,8 @@ class StationOptions:
     invert: bool = False
     countdown_s: float = 3.0
     """With a display: 'get ready' countdown before the run and RMS feedback after it, s."""
+    reason_from_stdin: bool = False
+    """The console's side channel: the reason of a stop comes as a JSON line on stdin; end of file stops the run."""
 
 
 def make_source(plan: Plan, condition: str, opts: StationOptions, seed_f_n: float):
@@ -151,14 +156,9 @@ class StatusPublisher:
         self.max_late = 0.0
 
 
-ABORTED = threading.Event()
-"""Set by the loop process's SIGTERM handler: an interrupt that a library swallowed while the
-process started still aborts the run before its first tick."""
-
-
-def _interrupt(signum, frame):
-    ABORTED.set()
-    raise KeyboardInterrupt
+ABORTED = stopping.ABORTED
+_interrupt = stopping.interrupt
+"""The handler of SIGTERM, SIGINT and SIGHUP (:func:`hoexp.station.stopping.interrupt`)."""
 
 
 def run_one(
@@ -247,12 +247,15 @@ def _run_one(plan, text, sha, subject, nxt, recordings, opts, zsession, log, mak
     if make_live is not None:
         status.live = make_live(spec)
     render = None
-    # SIGTERM from the console ends the run like Ctrl-C: the file is closed and marked aborted
-    # (also during the countdown: the display then shows the aborted run's feedback, not "Get ready").
-    previous = signal.signal(signal.SIGTERM, _interrupt)
+    # SIGTERM (the console's abort), SIGINT and SIGHUP stop the run motion first; before the run has
+    # begun (the countdown: nothing moves yet) they end it at once (the display then shows the
+    # aborted run's feedback, not "Get ready").
+    stop = stopping.new_run()
+    previous = stopping.install()
+    inbox = stopping.ReasonInbox(sys.stdin, stop) if opts.reason_from_stdin else None
     result = None
     try:
-        if ABORTED.is_set():  # asked to stop while starting (the interrupt itself may have been swallowed)
+        if ABORTED.is_set() or stop.requested:  # asked to stop while starting (an interrupt may have been swallowed)
             raise KeyboardInterrupt
         look = dict(display=plan.conditions[nxt.condition].display, full_scale_deg=plan.display.full_scale_deg)
         if screen is not None:
@@ -274,13 +277,16 @@ def _run_one(plan, text, sha, subject, nxt, recordings, opts, zsession, log, mak
         hooks = {}
         if screen is not None:
             hooks = dict(on_start=screen.attach, end_details=lambda: {"display_frames": screen.detach()})
+        if stop.requested:
+            raise KeyboardInterrupt
+        hooks.update(stop=stop, stop_reason=inbox.wait if inbox is not None else None)
         result = execute_run(spec, path, source, platform, clock=clock, on_tick=status, **hooks)
     except KeyboardInterrupt:
         result = None
     finally:
-        # The run is over (recorded, or aborted): a SIGTERM from now on must not turn its result into
-        # "aborted before the run began"; the handler before the run is put back at the end.
-        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        # The run is over (recorded, or aborted): a signal from now on is only noted, it must not turn
+        # its result into "aborted before the run began"; the handlers before the run are put back at the end.
+        stop.armed = True
         figures = screen.detach() if screen is not None else None
         try:
             _feedback(render, screen, result, plan, subject, recordings, nxt, opts)
@@ -294,7 +300,9 @@ def _run_one(plan, text, sha, subject, nxt, recordings, opts, zsession, log, mak
         path=str(path), run_id=spec.run_id, condition=nxt.condition, run_kind=nxt.kind, subject=subject, plan=plan.name
     )
     if result is None:
-        out.update(status="aborted", reason="interrupted by the operator", rms_e_deg=float("nan"))
+        out.update(
+            status="aborted", reason=f"{stop.what or 'interrupted'} before the run began", rms_e_deg=float("nan")
+        )
     else:
         out.update(status=result.status, reason=result.reason, rms_e_deg=result.rms_e_deg)
         if result.recording_error:
@@ -306,7 +314,7 @@ def _run_one(plan, text, sha, subject, nxt, recordings, opts, zsession, log, mak
 
         publish_json(zsession, key(opts.station, "recording", "closed"), out)
         publish_json(zsession, key(opts.station, "loop", "status"), dict(state="idle", last=out))
-    signal.signal(signal.SIGTERM, previous)
+    stopping.restore(previous)
     return out
 
 

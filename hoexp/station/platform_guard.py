@@ -17,6 +17,7 @@ import numpy as np
 
 from hoexp.interfaces import RELEASE_TICK
 from hoexp.plan import Platform
+from hoexp.sim.platform import neutral_ramp  # the one ramp: in-process model, link and platform server
 
 __all__ = ["DEFAULT_LIMITS", "Limits", "SetpointGuard", "neutral_ramp", "slew"]
 
@@ -113,13 +114,3 @@ def slew(previous: np.ndarray, target: np.ndarray, dt_s: float, limits: Limits) 
     out = np.array([yaw, rate, tgt[2]])
     bounds = np.array([limits.yaw_deg, limits.rate_deg_s, limits.acc_deg_s2])
     return np.clip(out, -bounds, bounds)
-
-
-def neutral_ramp(yaw0_deg: float, i: int, n: int, dt_s: float) -> np.ndarray:
-    """Step `i` of `n` of the raised-cosine ramp of yaw from `yaw0_deg` to 0: (yaw, rate, acc)."""
-    s = min(i, n) / n
-    w = math.pi / (n * dt_s)
-    yaw = yaw0_deg * 0.5 * (1 + math.cos(math.pi * s))
-    rate = -yaw0_deg * 0.5 * w * math.sin(math.pi * s)
-    acc = -yaw0_deg * 0.5 * w * w * math.cos(math.pi * s) if i < n else 0.0
-    return np.array([yaw, rate, acc])

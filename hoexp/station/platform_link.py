@@ -16,7 +16,10 @@ newest state received, never waiting on the network. If the platform's token dis
 state arrives for `silence_timeout_s`, or the reported states stop following this run's own
 setpoints (another run's token, or a yaw that is not the one sent for the tick it echoes), the
 link ramps the setpoint to neutral over `ramp_s` and then ends the run
-(:class:`~hoexp.sim.clock.StopRun`), which is recorded as invalid.
+(:class:`~hoexp.sim.clock.StopRun`), which is recorded as invalid. A stop (the operator, a
+signal: :meth:`PlatformLink.stop`) takes the same ramp (:class:`~hoexp.sim.platform.NeutralRamp`,
+from the last setpoint sent) and ends the run as aborted once neutral was sent; :meth:`PlatformLink.release`
+then hands the platform back at once.
 """
 
 from __future__ import annotations
@@ -32,7 +35,7 @@ import numpy as np
 from hoexp.errors import HoexpError
 from hoexp.plan import Platform
 from hoexp.sim.clock import StopRun
-from hoexp.sim.platform import PlatformDynamics
+from hoexp.sim.platform import RAMP_S, NeutralRamp, PlatformDynamics
 from hoexp.station.platform_guard import Limits, SetpointGuard, neutral_ramp, slew
 from hoexp.station.transport import MOTION, declare_publisher, encoding_problem, key, publish_json
 
@@ -172,7 +175,7 @@ class PlatformLink:
     silence_timeout_s : float
         A platform silent (or without its liveliness token) this long is a fault.
     ramp_s : float
-        Duration of the ramp of the setpoint to neutral after a fault.
+        Duration of the ramp of the setpoint to neutral after a fault or a stop, s.
     follow_tolerance_deg : float or None
         Largest difference between the yaw a state reports and the yaw this run sent for the
         tick it echoes; None skips the check (a platform with actuator dynamics).
@@ -187,7 +190,7 @@ class PlatformLink:
         dt_s: float,
         *,
         silence_timeout_s: float = 0.1,
-        ramp_s: float = 1.0,
+        ramp_s: float = RAMP_S,
         follow_tolerance_deg: float | None = 0.01,
         grace_s: float = 0.5,
     ):
@@ -262,8 +265,7 @@ class PlatformLink:
         self.monitor = monitor
         self.k = 0
         self.fault: str | None = None
-        self._ramp_from = None
-        self._ramp_i = 0
+        self._ramp: NeutralRamp | None = None
         self.last_sent = np.zeros((1, 3))
         self._release()  # hand the platform back from the previous run, if any
         self.token = os.urandom(16)
@@ -309,12 +311,12 @@ class PlatformLink:
     def step(self, setpoint) -> np.ndarray:
         """Publish the setpoint of this tick; return the newest reported state (1, 3)."""
         setpoint = np.asarray(setpoint, float).reshape(1, 3)
-        if self.monitor and self.fault is None and self.k > 0:
+        if self.monitor and self._ramp is None and self.k > 0:
             self.fault = self._check()
             if self.fault is not None:
-                self._ramp_from = self.last_sent.copy()
-        if self.fault is not None:
-            setpoint = self._ramp()
+                self._ramp = NeutralRamp(self.last_sent, self.ramp_s, self.dt_s)
+        if self._ramp is not None:
+            setpoint = self._next_ramp_step()
         self.last_sent = setpoint
         if self.round_trips is not None:
             self._sent_at[self.k] = time.perf_counter()
@@ -324,14 +326,26 @@ class PlatformLink:
         self.k += 1
         return self._latest[2]
 
-    def _ramp(self) -> np.ndarray:
-        """Raised-cosine ramp of the yaw setpoint from where it was to neutral, then StopRun."""
-        n = max(1, round(self.ramp_s / self.dt_s))
-        if self._ramp_i > n:
+    def _next_ramp_step(self) -> np.ndarray:
+        """Raised-cosine ramp of the yaw setpoint from where it was to neutral; after a fault, then StopRun."""
+        if self._ramp.done and self.fault is not None:
             raise StopRun(f"{self.fault}; setpoint ramped to neutral over {self.ramp_s:g} s")
-        state = neutral_ramp(self._ramp_from[0, 0], self._ramp_i, n, self.dt_s)
-        self._ramp_i += 1
-        return state.reshape(1, 3)
+        return self._ramp.next()
+
+    def stop(self) -> None:
+        """Return to neutral (the operator or a signal stopped the run): from the next :meth:`step`
+        on the setpoints follow the ramp from the last one sent; a second call changes nothing."""
+        if self._ramp is None:
+            self._ramp = NeutralRamp(self.last_sent, self.ramp_s, self.dt_s)
+
+    @property
+    def stopped(self) -> bool:
+        """True once :meth:`stop` was called and neutral was sent (not after a fault: that ends in StopRun)."""
+        return self._ramp is not None and self._ramp.done and self.fault is None
+
+    def release(self) -> None:
+        """Hand the platform back now (it is at neutral, or returns there on its own)."""
+        self._release()
 
     def _release(self) -> None:
         if self.token is not None:

@@ -142,7 +142,7 @@ def test_both_platforms_implement_the_platform_port(smoke_plan):
     from hoexp.station.platform_link import PlatformLink
 
     members = {n for n, _ in inspect.getmembers(PlatformPort) if not n.startswith("_")}
-    assert members == {"reset", "step", "latest_state", "last_sent", "alive"}
+    assert members == {"reset", "step", "latest_state", "last_sent", "alive", "stop", "stopped", "release"}
     for cls in (PlatformModel, PlatformLink):
         for name in members - {"last_sent"}:  # last_sent is an attribute set by reset()
             assert hasattr(cls, name), (cls, name)
