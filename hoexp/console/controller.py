@@ -6,6 +6,7 @@ platform stand-in, asks :func:`~hoexp.experiment.session.session_progress` for t
 starts a loop process (``hoexp run``) for it, follows its live status (with the e trace) and
 the analysis service over zenoh, keeps the session's time estimate and break schedule, and
 journals every operator action, with its reason, in the subject's ``session.log.jsonl``.
+A run is stopped motion first and asked about afterwards (:mod:`hoexp.console.stopping`).
 ``--auto`` runs the whole session non-interactively; otherwise :mod:`hoexp.console.tui` shows
 it in a Textual terminal UI.
 """
@@ -14,7 +15,6 @@ from __future__ import annotations
 
 import json
 import math
-import signal
 import subprocess
 import sys
 import time
@@ -22,7 +22,7 @@ from pathlib import Path
 
 from hoexp.console import estimate as est
 from hoexp.console import journal as jr
-from hoexp.console import views
+from hoexp.console import stopping, views
 from hoexp.console.auto import run_auto
 from hoexp.console.live import Health, check_analysis, check_status
 from hoexp.console.processes import OwnedProcess
@@ -96,7 +96,11 @@ class ConsoleController:
         self.break_until: float | None = None
         self.session_complete = False
         """Set once no run is left (the panels stop announcing breaks)."""
-        self._abort_reason: str | None = None
+        self.stopping: stopping.PendingStop | None = None
+        """The stop asked for the running run (its loop process is ending); None: none."""
+        self.last_stop: stopping.PendingStop | None = None
+        self.reason_pipe = None
+        """The running loop process's stdin: the reason of a stop goes there (``--reason-from-stdin``)."""
         self._run_started = 0.0
         events = jr.read_journal(self.session_dir)
         self.runs_since_break = jr.runs_since_break(events)
@@ -218,15 +222,17 @@ class ConsoleController:
             str(nxt.index),
             "--attempt",
             str(nxt.attempt),
+            "--reason-from-stdin",
             *self.loop_args,
         )
-        self.current, self.trace, self._abort_reason = nxt, [], None
+        self.current, self.trace, self.stopping = nxt, [], None
         self.status = {"state": "starting", "run_id": nxt.run_id, "condition": nxt.condition, "t": 0.0}
         self.break_until = None
         pass_fds, env = self.lock.pass_to_child()
         self._run_started = time.monotonic()
         self.loop_proc = subprocess.Popen(
             cmd,
+            stdin=subprocess.PIPE,
             stdout=subprocess.PIPE,
             stderr=subprocess.PIPE,
             text=True,
@@ -234,19 +240,21 @@ class ConsoleController:
             pass_fds=pass_fds,
             env=env,
         )
+        # Kept apart, so that communicate() does not close it: its end of file means "console gone".
+        self.reason_pipe, self.loop_proc.stdin = self.loop_proc.stdin, None
 
     @property
     def running(self) -> bool:
         return self.loop_proc is not None and self.loop_proc.poll() is None
 
-    def abort(self, reason: str = "") -> bool:
-        """Stop the running run (SIGTERM: the loop closes its file as aborted); False if none runs."""
-        if not self.running:
-            return False
-        self._abort_reason = check_reason(reason)
-        journal(self.session_dir, "operator_abort", run_id=self.current.run_id, reason=self._abort_reason)
-        self.loop_proc.send_signal(signal.SIGTERM)
-        return True
+    def abort(self, reason: str | None = None, what: str = "a") -> bool:
+        """Stop the running run now, motion first (:func:`~hoexp.console.stopping.stop_run`); False if
+        none runs. The reason may come with it or later (:meth:`give_reason`)."""
+        return stopping.stop_run(self, what, reason)
+
+    def give_reason(self, reason: str) -> None:
+        """The operator's reason for the last stop ("" for none), for the journal and the recording."""
+        stopping.give_reason(self, reason)
 
     def repeat_next(self) -> NextRun | None:
         """The slot of the last run again, as its next attempt."""
@@ -293,9 +301,10 @@ class ConsoleController:
         out, err = self.loop_proc.communicate()
         wall_s = time.monotonic() - self._run_started
         line = next((ln for ln in reversed(out.splitlines()) if ln.startswith("{")), None)
-        nxt, aborted = self.current, self._abort_reason
+        nxt, aborted = self.current, self.stopping is not None
         code = self.loop_proc.returncode
-        if line is None and aborted is None:  # with an abort pending, any end without a result is that abort
+        stopping.close_pipe(self)
+        if line is None and not aborted:  # with an abort pending, any end without a result is that abort
             msg = (err.strip().splitlines() or ["no output"])[-1]
             self.last, self.status = None, {"state": "idle"}
             refused = code in (ExitStatus.USAGE, ExitStatus.REFUSED)
@@ -323,12 +332,7 @@ class ConsoleController:
                 raise FaultError(f"the loop process for {nxt.run_id} printed a bad result line ({exc})") from None
             if res.get("status") == "completed" and math.isfinite(self.speed):
                 self.overheads_s.append(wall_s - self.duration_s / self.speed)
-        if aborted is not None and res["status"] != "aborted":
-            self.log(f"{nxt.run_id} had ended ({res['status']}) before the abort took effect; its result stands")
-        if aborted is not None and res["status"] == "aborted":
-            before = line is None or "before the run began" in (res.get("reason") or "")
-            res["reason"] = "aborted by the operator" + (" before the run began" if before else "")
-            res["reason"] += f": {aborted}" if aborted else ""
+        stopping.settle(self, res, recorded=line is not None)
         self.last, self.status = res, {"state": "idle", "last": res}
         self.runs_since_break += 1
         journal(
@@ -413,8 +417,9 @@ class ConsoleController:
         if self.zsession is None:
             return
         steps = [
-            lambda: self.abort("the console was closed"),
-            self._wait_loop,
+            lambda: self.abort(what=stopping.CONSOLE_CLOSED),
+            lambda: stopping.wait_loop(self),
+            lambda: stopping.close_pipe(self),
             self.end_break,
             self.display.stop,
             self.platform.stop,
@@ -430,14 +435,6 @@ class ConsoleController:
         finally:
             self.zsession = None
             self.lock.release()
-
-    def _wait_loop(self) -> None:
-        if self.loop_proc is None:
-            return
-        try:
-            self.loop_proc.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            self.loop_proc.kill()
 
 
 def _option(args: list[str], name: str) -> str | None:

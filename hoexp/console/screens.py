@@ -1,6 +1,8 @@
-"""The console's dialogs (Textual): a reason or note line, and the subject's details form.
+"""The console's dialogs (Textual): a reason or note line, a yes/no question, and the subject's
+details form.
 
-Each dialog returns its value when Enter is pressed in its last field and None on Escape.
+Each dialog returns its value when Enter is pressed in its last field and None on Escape
+(:class:`ConfirmScreen`: True on ``y``, False on ``n`` or Escape).
 """
 
 from __future__ import annotations
@@ -41,6 +43,29 @@ class LineScreen(ModalScreen):
 
     def action_cancel(self) -> None:
         self.dismiss(None)
+
+
+class ConfirmScreen(ModalScreen):
+    """A yes/no question: ``y`` True; ``n`` or Escape False."""
+
+    DEFAULT_CSS = DIALOG_CSS
+    BINDINGS = [
+        Binding("y", "answer(True)", "yes"),
+        Binding("n", "answer(False)", "no"),
+        Binding("escape", "answer(False)"),
+    ]
+
+    def __init__(self, question: str):
+        super().__init__()
+        self.question = question
+
+    def compose(self) -> ComposeResult:
+        with Vertical(id="dialog"):
+            yield Label(self.question)
+            yield Label("y: yes, n or Escape: no")
+
+    def action_answer(self, yes: bool) -> None:
+        self.dismiss(yes)
 
 
 DETAIL_FIELDS = (

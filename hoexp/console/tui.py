@@ -3,7 +3,14 @@
 Keys: ``s`` start the next run, ``r`` repeat the last run, ``a`` abort the running run,
 ``k`` skip the next run, ``e`` end the session, (each of these four asks for a reason, which
 is journaled), ``b`` start / end a break, ``n`` add a note, ``d`` the subject's details,
-``p`` (re)start the platform, ``q`` quit.
+``p`` (re)start the platform, ``q`` (or ctrl+q) quit.
+
+Stopping is motion first (:mod:`hoexp.console.stopping`): ``a`` stops the run at once (the
+platform ramps to neutral from the loop's next tick) and asks for the reason afterwards
+(Escape: no reason given); the reason goes into the recording. Quitting during a run asks
+first (``y``), then stops the run ("console closed") and closes; Ctrl-C, SIGTERM and SIGHUP
+(the terminal closed) do the same without asking, and so does the console crashing. The app
+exits 130 when closing it stopped a run, 0 otherwise; it stops the processes it started.
 
 Panels: the conditions in the subject's order with each run's RMS error (T training, M
 measurement) and the training rule's decision; the session's progress and time left; the
@@ -14,6 +21,8 @@ notes; the analysis service's last result per run; and the log.
 
 from __future__ import annotations
 
+import asyncio
+import signal
 import threading
 from collections import deque
 from pathlib import Path
@@ -26,7 +35,8 @@ from textual.widgets import DataTable, Footer, Header, OptionList, RichLog, Stat
 
 from hoexp.console import estimate as est
 from hoexp.console.controller import ConsoleController
-from hoexp.console.screens import DetailsScreen, LineScreen
+from hoexp.console.screens import ConfirmScreen, DetailsScreen, LineScreen
+from hoexp.console.stopping import CONSOLE_CLOSED
 from hoexp.errors import HoexpError
 
 
@@ -77,6 +87,9 @@ class ConsoleApp(App):
         self.messages: deque = deque(maxlen=500)
         """What the log shows (with markup), the latest last."""
         self.title = f"hoexp console - {plan.name}"
+        self.stopped_run = False
+        """True once closing the console stopped a run (the exit status is then 130)."""
+        self.closing = False
 
     def compose(self) -> ComposeResult:
         yield Header()
@@ -103,6 +116,12 @@ class ConsoleApp(App):
         if self.subject is not None:
             self._open(self.subject)
         self.set_interval(0.2, self._refresh_status)
+        loop = asyncio.get_running_loop()
+        for signum in (signal.SIGTERM, signal.SIGHUP, signal.SIGINT):  # the path of Ctrl-C: stop first, then close
+            try:
+                loop.add_signal_handler(signum, self.close_console)
+            except (NotImplementedError, RuntimeError, ValueError):  # not the main thread (tests), no such signal
+                pass
 
     def on_option_list_option_selected(self, event: OptionList.OptionSelected) -> None:
         if self.ctl is None:
@@ -233,8 +252,13 @@ class ConsoleApp(App):
             msg = f"{res['condition']} {res['run_id']}: {rms_txt}[{color}]{status}{escape(reason)}[/]"
         except HoexpError as exc:
             msg = f"[red]{escape(str(exc))}[/]"
-        self.call_from_thread(self._say, msg)
-        self.call_from_thread(self._refresh_table)
+        if self.closing or not self.is_running:  # the app is closing or gone: nothing to show it on
+            return
+        try:
+            self.call_from_thread(self._say, msg)
+            self.call_from_thread(self._refresh_table)
+        except RuntimeError:  # the app stopped meanwhile
+            pass
 
     def action_start(self) -> None:
         if self.ctl is None or self.next_run is None or self.ctl.running:
@@ -249,16 +273,27 @@ class ConsoleApp(App):
             self._ask(f"repeat {nxt.condition} {nxt.run_id}: why?", lambda r: self._launch(nxt, "repeat", r))
 
     def action_abort(self) -> None:
-        if self.ctl is not None and self.ctl.running:
-            run = self.ctl.current
-            self._ask(f"abort {run.condition} {run.run_id}: why?", self._abort)
-
-    def _abort(self, reason: str) -> None:
+        """Stop the run now (motion first), then ask why."""
+        if self.ctl is None or not self.ctl.running or self.ctl.stopping is not None:
+            return
+        run = self.ctl.current
         try:
-            if self.ctl.abort(reason):
-                self._say(f"[yellow]abort requested[/] ({escape(reason) or 'no reason given'})")
-        except HoexpError as exc:
+            self.ctl.abort()
+        except HoexpError as exc:  # journaled after the stop: the stop itself has gone out
             self._say(f"[red]{escape(str(exc))}[/]")
+        self._say(f"[yellow]stopped {run.condition} {run.run_id}[/]: the platform returns to neutral")
+        self.push_screen(
+            LineScreen(f"{run.condition} {run.run_id} was aborted: why?", "reason, Enter: record it, Escape: none"),
+            lambda v: self._reason(v or ""),
+        )
+
+    def _reason(self, reason: str) -> None:
+        try:
+            self.ctl.give_reason(reason)
+            self._say(f"abort reason: {escape(reason) or 'no reason given'}")
+        except HoexpError as exc:
+            self._say(f"[red]{escape(str(exc))}[/] (recorded without a reason)")
+            self.ctl.give_reason("")
 
     def action_skip(self) -> None:
         if self.ctl is not None and not self.ctl.running and (nxt := self.next_run) is not None:
@@ -336,10 +371,64 @@ class ConsoleApp(App):
             self._say(f"[red]{escape(str(exc))}[/]")
 
     def action_quit_console(self) -> None:
-        if self.ctl is not None:
-            self.ctl.close()
-        self.exit(0)
+        """``q`` and ctrl+q: during a run, ask first; then stop it ("console closed") and close."""
+        if self.ctl is None or not self.ctl.running:
+            self.close_console()
+            return
+        run = self.ctl.current
+        question = f"{run.condition} {run.run_id} is running: quit and abort it (reason: console closed)?"
+        self.push_screen(ConfirmScreen(question), lambda yes: yes and self.close_console())
+
+    async def action_quit(self) -> None:  # ctrl+q (Textual's binding)
+        self.action_quit_console()
+
+    def action_help_quit(self) -> None:  # Ctrl-C (Textual's binding): stop and close, no question
+        self.close_console()
+
+    def close_console(self) -> None:
+        """Stop a running run first (motion first, reason "console closed"), then close the controller
+        (it waits for the loop's ramp and stops the processes it started) off the UI thread, then exit."""
+        if self.closing:
+            return
+        self.closing = True
+        self.stopped_run = stop_for_close(self.ctl)
+        if self.stopped_run:
+            self._say("[yellow]run stopped (console closed); closing when the platform is at neutral[/]")
+
+        def close() -> None:
+            if self.ctl is not None:
+                self.ctl.close()
+            try:
+                self.call_from_thread(self.exit, 130 if self.stopped_run else 0)
+            except RuntimeError:  # the app has stopped already
+                pass
+
+        threading.Thread(target=close, name="console-close", daemon=True).start()
+
+
+def stop_for_close(ctl) -> bool:
+    """Stop `ctl`'s running run because the console closes; True if one was stopped."""
+    if ctl is None or not ctl.running:
+        return False
+    try:
+        ctl.abort(what=CONSOLE_CLOSED)
+    except HoexpError:  # the journal failed; the stop (SIGTERM first) has gone out
+        pass
+    return True
 
 
 def run_tui(plan_path, plan, subject, recordings, endpoint, station, loop_args) -> int:
-    return ConsoleApp(plan_path, plan, subject, recordings, endpoint, station, loop_args).run() or 0
+    """Run the console's UI; exit status 130 if closing it stopped a run, else 0 (1 after a crash).
+
+    Whatever ends the app (a crash included), a run still going is stopped and the controller closed."""
+    app = ConsoleApp(plan_path, plan, subject, recordings, endpoint, station, loop_args)
+    try:
+        app.run()
+    finally:
+        if not app.closing:  # not closed through close_console: a crash, or the app ended otherwise
+            app.stopped_run = stop_for_close(app.ctl)
+        if app.ctl is not None:
+            app.ctl.close()  # once: a second call does nothing
+    if app.stopped_run:
+        return 130
+    return app.return_code or 0

@@ -256,9 +256,11 @@ def execute_run(
             writer.write_event(sink.ticks * loop.dt_s, "fault", level="WARNING", reason=reason)
             _end(writer, sink, loop, status, reason, clock, end_details)
             raise
-        if stop is not None and stop.k is not None:  # stopped early, the platform back at neutral
+        if stop is not None and stop.k is not None and status == "completed":  # stopped, back at neutral
             status = "aborted"
             reason = _stopped(writer, sink, loop, stop, platform, stop_reason)
+        elif stop is not None and stop.k is not None:  # a fault's ramp was under way: the fault stands
+            reason = f"{reason}; stop requested during its ramp ({stop.what})"
         if loop.nonfinite_stick_ticks and status != "aborted":
             status = "invalid"
             reason = f"{loop.nonfinite_stick_ticks} ticks had a non-finite stick value (replaced by 0)"

@@ -209,7 +209,8 @@ def measurement_runs(paths) -> tuple[list[Path], list[tuple[Path, str]]]:
         if run.metadata.get("run_kind") != "measurement":
             skipped.append((p, f"a {run.metadata.get('run_kind')} run"))
         elif not run.complete or end.get("status") != "completed":
-            skipped.append((p, f"not a completed run (status {end.get('status', 'unknown')})"))
+            why = f": {end['reason']}" if end.get("reason") else ""  # an abort's reason (the operator's, a signal)
+            skipped.append((p, f"not a completed run (status {end.get('status', 'unknown')}{why})"))
         else:
             # A slot recorded again (the operator repeated it) counts once: its latest attempt.
             # The slot's identity includes the plan (name and fingerprint): runs of two plans never collapse.
