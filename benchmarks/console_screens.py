@@ -145,7 +145,7 @@ def drive(out: Path, *, recordings: Path | None = None, speed: float = 2.0, anal
             shot("04-after-run")
 
             await pilot.press("s")  # C0 measurement-01, aborted while its process starts
-            await pilot.press("a")
+            await pilot.press("a")  # stops at once, then asks why
             await pilot.pause()
             app.screen.query_one("#line").value = "subject sneezed"  # typed at once: the process is still starting
             await pilot.press("enter")

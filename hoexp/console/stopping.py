@@ -17,6 +17,7 @@ import signal
 import subprocess
 from dataclasses import dataclass
 
+from hoexp.errors import HoexpError
 from hoexp.experiment.session import check_reason, journal
 
 CONSOLE_CLOSED = "console closed"
@@ -119,3 +120,14 @@ def wait_loop(ctl, timeout_s: float = 10.0) -> None:
     except subprocess.TimeoutExpired:
         ctl.loop_proc.kill()
         ctl.loop_proc.wait()
+
+
+def stop_for_close(ctl) -> bool:
+    """Stop `ctl`'s running run because the console closes; True if one was stopped."""
+    if ctl is None or not ctl.running:
+        return False
+    try:
+        ctl.abort(what=CONSOLE_CLOSED)
+    except HoexpError:  # the journal failed; the stop (SIGTERM first) has gone out
+        pass
+    return True

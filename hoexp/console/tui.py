@@ -35,12 +35,13 @@ from textual.widgets import DataTable, Footer, Header, OptionList, RichLog, Stat
 
 from hoexp.console import estimate as est
 from hoexp.console.controller import ConsoleController
-from hoexp.console.screens import ConfirmScreen, DetailsScreen, LineScreen
-from hoexp.console.stopping import CONSOLE_CLOSED
+from hoexp.console.screens import DetailsScreen, LineScreen
+from hoexp.console.stopping import stop_for_close
+from hoexp.console.tui_stop import StopKeys
 from hoexp.errors import HoexpError
 
 
-class ConsoleApp(App):
+class ConsoleApp(StopKeys, App):
     """Run one subject's session run by run."""
 
     CSS = """
@@ -272,29 +273,6 @@ class ConsoleApp(App):
         if self.ctl is not None and not self.ctl.running and (nxt := self.ctl.repeat_next()) is not None:
             self._ask(f"repeat {nxt.condition} {nxt.run_id}: why?", lambda r: self._launch(nxt, "repeat", r))
 
-    def action_abort(self) -> None:
-        """Stop the run now (motion first), then ask why."""
-        if self.ctl is None or not self.ctl.running or self.ctl.stopping is not None:
-            return
-        run = self.ctl.current
-        try:
-            self.ctl.abort()
-        except HoexpError as exc:  # journaled after the stop: the stop itself has gone out
-            self._say(f"[red]{escape(str(exc))}[/]")
-        self._say(f"[yellow]stopped {run.condition} {run.run_id}[/]: the platform returns to neutral")
-        self.push_screen(
-            LineScreen(f"{run.condition} {run.run_id} was aborted: why?", "reason, Enter: record it, Escape: none"),
-            lambda v: self._reason(v or ""),
-        )
-
-    def _reason(self, reason: str) -> None:
-        try:
-            self.ctl.give_reason(reason)
-            self._say(f"abort reason: {escape(reason) or 'no reason given'}")
-        except HoexpError as exc:
-            self._say(f"[red]{escape(str(exc))}[/] (recorded without a reason)")
-            self.ctl.give_reason("")
-
     def action_skip(self) -> None:
         if self.ctl is not None and not self.ctl.running and (nxt := self.next_run) is not None:
             what = "the remaining training of" if nxt.kind == "training" else "the run"
@@ -369,52 +347,6 @@ class ConsoleApp(App):
             self._say("platform alive" + (" | participant's display alive" if self.ctl.display_session else ""))
         except HoexpError as exc:
             self._say(f"[red]{escape(str(exc))}[/]")
-
-    def action_quit_console(self) -> None:
-        """``q`` and ctrl+q: during a run, ask first; then stop it ("console closed") and close."""
-        if self.ctl is None or not self.ctl.running:
-            self.close_console()
-            return
-        run = self.ctl.current
-        question = f"{run.condition} {run.run_id} is running: quit and abort it (reason: console closed)?"
-        self.push_screen(ConfirmScreen(question), lambda yes: yes and self.close_console())
-
-    async def action_quit(self) -> None:  # ctrl+q (Textual's binding)
-        self.action_quit_console()
-
-    def action_help_quit(self) -> None:  # Ctrl-C (Textual's binding): stop and close, no question
-        self.close_console()
-
-    def close_console(self) -> None:
-        """Stop a running run first (motion first, reason "console closed"), then close the controller
-        (it waits for the loop's ramp and stops the processes it started) off the UI thread, then exit."""
-        if self.closing:
-            return
-        self.closing = True
-        self.stopped_run = stop_for_close(self.ctl)
-        if self.stopped_run:
-            self._say("[yellow]run stopped (console closed); closing when the platform is at neutral[/]")
-
-        def close() -> None:
-            if self.ctl is not None:
-                self.ctl.close()
-            try:
-                self.call_from_thread(self.exit, 130 if self.stopped_run else 0)
-            except RuntimeError:  # the app has stopped already
-                pass
-
-        threading.Thread(target=close, name="console-close", daemon=True).start()
-
-
-def stop_for_close(ctl) -> bool:
-    """Stop `ctl`'s running run because the console closes; True if one was stopped."""
-    if ctl is None or not ctl.running:
-        return False
-    try:
-        ctl.abort(what=CONSOLE_CLOSED)
-    except HoexpError:  # the journal failed; the stop (SIGTERM first) has gone out
-        pass
-    return True
 
 
 def run_tui(plan_path, plan, subject, recordings, endpoint, station, loop_args) -> int:

@@ -155,7 +155,15 @@ class _RecordingSink:
         stop = self.stop
         self.stop_noted = True
         age_ms = (time.perf_counter() - stop.at_s) * 1e3 if stop.at_s is not None else None
-        self.writer.write_event(t, "stop_requested", level="WARNING", k=stop.k, what=stop.what, request_age_ms=age_ms)
+        self.writer.write_event(
+            t,
+            "stop_requested",
+            level="WARNING",
+            k=stop.k,
+            what=stop.what,
+            requested_in_tick=stop.requested_in_tick,
+            request_age_ms=age_ms,
+        )
 
     @property
     def rms_e(self) -> float:

@@ -104,6 +104,10 @@ class StopRequest:
         """The tick that saw the request (None: not seen, e.g. the run had ended)."""
         self.ramp_end_k: int | None = None
         """The first tick not run because the platform was back at neutral."""
+        self.tick = -1
+        """The tick running (set by the driver at the start of each tick; -1 before the first)."""
+        self.requested_in_tick: int | None = None
+        """The tick that was running when the request came: :attr:`k` - this is the key-to-ramp time in ticks."""
         self.armed = False
         """True once the run has begun (set by the run, before its first tick): from then on a
         request is seen by the ticks, and a signal handler must only call :meth:`request`."""
@@ -112,6 +116,7 @@ class StopRequest:
         """Ask the run to stop (`what` stopped it); a second request is only noted."""
         if self.what is None:
             self.at_s = time.perf_counter()
+            self.requested_in_tick = self.tick
             self.what = what
         else:
             self.later.append(what)
@@ -165,6 +170,8 @@ def _ticks(loop, source, platform: PlatformPort, clock, sink, n, stop=None) -> i
     for k in range(n):
         lateness = clock.wait(k)
         t0 = perf()
+        if stop is not None:
+            stop.tick = k
         if stop is not None and stop.what is not None:  # one look per tick
             if stop.k is None:
                 stop.k = k

@@ -55,8 +55,9 @@ def test_a_session_through_the_ui_in_every_state(tmp_path):
     kinds = [e["event"] for e in events]
     for kind in ("subject_details", "operator_note", "operator_abort", "break_start", "break_end", "operator_skip"):
         assert kind in kinds, kind
-    abort = next(e for e in events if e["event"] == "operator_abort")
-    assert abort["reason"] == "subject sneezed" and abort["run_id"] == "measurement-01"
+    abort = next(e for e in events if e["event"] == "operator_abort")  # at the key, before the reason
+    why = next(e for e in events if e["event"] == "operator_abort_reason")
+    assert abort["run_id"] == why["run_id"] == "measurement-01" and why["reason"] == "subject sneezed"
     assert json.loads((seen["session_dir"] / "subject.json").read_text())["notes"] == "demo subject"
     svg = (out / "08-complete.svg").read_text()
     assert "session&#160;complete" in svg and "[red]" not in svg

@@ -45,12 +45,14 @@ def _hoexp(*args, endpoint):
 
 @pytest.fixture()
 def short_plan(short_plan):
-    """The short real-time plan, with a platform silence of 0.5 s tolerated: these tests are about
-    stopping, on a machine that may be loaded (the platform's 100 ms default would end runs as faults)."""
+    """The short real-time plan made for stopping on a machine that may be loaded: 6 s of run-in (the
+    stop comes at 1.5 s, whatever the key presses take), a platform silence of 0.5 s tolerated and
+    room in its slew limits (these tests are about stopping, not about platform faults)."""
     import yaml
 
     data = yaml.safe_load(short_plan.read_text())
-    data["platform"]["silence_timeout_s"] = 0.5
+    data["timing"]["run_in_s"] = 6.0
+    data["platform"].update(silence_timeout_s=0.5, rate_limit_deg_s=2000.0, acc_limit_deg_s2=100000.0)
     short_plan.write_text(yaml.safe_dump(data))
     return short_plan
 
@@ -105,10 +107,11 @@ def check_ramp(path: Path, ramp_s: float = 1.0) -> dict:
     assert len(sp) == k + n and sp[-1] == 0.0 and stopped["ramp_ticks"] == n
     assert run.signals["k"][k] == k
     assert end["status"] == "aborted"
-    # key -> ramp: the request came during tick k-1 or between ticks k-1 and k; measured from the
-    # handler to the end of tick k (request_age_ms), in ticks
-    age_ticks = req["request_age_ms"] / (dt * 1e3)
-    assert age_ticks <= 2.0, req  # at most one tick waited for, plus tick k itself
+    # key -> ramp, in ticks: the request came while tick k-1 ran (or between k-1 and k); tick k's
+    # setpoint is the ramp's first step
+    age_ticks = k - req["requested_in_tick"]
+    assert age_ticks in (0, 1), req
+    print(f"\n{path.name} stopped by {req['what']}: ramp from tick {k}, {age_ticks} tick(s) after the request")
     return dict(events=events, k=k, age_ticks=age_ticks)
 
 
@@ -152,7 +155,7 @@ def test_a_signal_to_hoexp_run_ramps_the_platform_from_the_next_tick(platform, s
     assert ev["stopped"]["later_requests"] == [reason]
     _check_export(path, tmp_path / "export", reason)
     KEY_TO_RAMP[reason] = seen["age_ticks"]
-    print(f"{reason}: ramp from tick {seen['k']}, request {seen['age_ticks']:.2f} ticks before the end of that tick")
+    print(f"{reason}: ramp from tick {seen['k']}, {seen['age_ticks']} tick(s) after the request")
 
 
 def _check_export(path: Path, out: Path, reason: str) -> None:
@@ -329,6 +332,7 @@ def test_quitting_during_a_run_can_be_refused(short_plan, tmp_path):
             await _wait(pilot, "the run's end", lambda: not app.ctl.running and app.ctl.last is not None)
             assert app.ctl.last["status"] == "completed" and app.is_running
             await pilot.press("q")
+            await _wait(pilot, "the app's exit", lambda: not app.is_running, 30)
 
     asyncio.run(drive())
     assert app.return_value == 0 and not app.stopped_run
@@ -341,7 +345,7 @@ def test_hoexp_console_exits_130_on_sigterm_during_a_run(short_plan, tmp_path):
 
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     cmd = _hoexp(
-        "console", str(short_plan), "--subject", "1", "--recordings", str(tmp_path / "rec"), "--clock", "realtime",
+        "console", str(short_plan), "--subject", "2", "--recordings", str(tmp_path / "rec"), "--clock", "realtime",
         "--pilot", "model", endpoint=endpoint,
     )  # fmt: skip
     pid, fd = pty.fork()
@@ -360,7 +364,7 @@ def test_hoexp_console_exits_130_on_sigterm_during_a_run(short_plan, tmp_path):
         return False
 
     try:
-        folder = tmp_path / "rec" / "rt_short" / "1"
+        folder = tmp_path / "rec" / "rt_short" / "2"
         _until("the platform", lambda: read_some() or b"platform alive" in buf, 60)
         os.write(fd, b"s")
         _until("a recording", lambda: read_some() or list(folder.glob("*/*.mcap")), 60)
