@@ -3,7 +3,14 @@
 Keys: ``s`` start the next run, ``r`` repeat the last run, ``a`` abort the running run,
 ``k`` skip the next run, ``e`` end the session, (each of these four asks for a reason, which
 is journaled), ``b`` start / end a break, ``n`` add a note, ``d`` the subject's details,
-``p`` (re)start the platform, ``q`` quit.
+``p`` (re)start the platform, ``q`` (or ctrl+q) quit.
+
+Stopping is motion first (:mod:`hoexp.console.stopping`): ``a`` stops the run at once (the
+platform ramps to neutral from the loop's next tick) and asks for the reason afterwards
+(Escape: no reason given); the reason goes into the recording. Quitting during a run asks
+first (``y``), then stops the run ("console closed") and closes; Ctrl-C, SIGTERM and SIGHUP
+(the terminal closed) do the same without asking, and so does the console crashing. The app
+exits 130 when closing it stopped a run, 0 otherwise; it stops the processes it started.
 
 Panels: the conditions in the subject's order with each run's RMS error (T training, M
 measurement) and the training rule's decision; the session's progress and time left; the
@@ -14,6 +21,8 @@ notes; the analysis service's last result per run; and the log.
 
 from __future__ import annotations
 
+import asyncio
+import signal
 import threading
 from collections import deque
 from pathlib import Path
@@ -27,11 +36,13 @@ from textual.widgets import DataTable, Footer, Header, OptionList, RichLog, Stat
 from hoexp.console import estimate as est
 from hoexp.console.controller import ConsoleController
 from hoexp.console.screens import DetailsScreen, LineScreen
+from hoexp.console.stopping import stop_for_close
+from hoexp.console.tui_stop import StopKeys
 from hoexp.errors import HoexpError
 from hoexp.experiment import quality
 
 
-class ConsoleApp(App):
+class ConsoleApp(StopKeys, App):
     """Run one subject's session run by run."""
 
     CSS = """
@@ -78,6 +89,9 @@ class ConsoleApp(App):
         self.messages: deque = deque(maxlen=500)
         """What the log shows (with markup), the latest last."""
         self.title = f"hoexp console - {plan.name}"
+        self.stopped_run = False
+        """True once closing the console stopped a run (the exit status is then 130)."""
+        self.closing = False
 
     def compose(self) -> ComposeResult:
         yield Header()
@@ -104,6 +118,12 @@ class ConsoleApp(App):
         if self.subject is not None:
             self._open(self.subject)
         self.set_interval(0.2, self._refresh_status)
+        loop = asyncio.get_running_loop()
+        for signum in (signal.SIGTERM, signal.SIGHUP, signal.SIGINT):  # the path of Ctrl-C: stop first, then close
+            try:
+                loop.add_signal_handler(signum, self.close_console)
+            except (NotImplementedError, RuntimeError, ValueError):  # not the main thread (tests), no such signal
+                pass
 
     def on_option_list_option_selected(self, event: OptionList.OptionSelected) -> None:
         if self.ctl is None:
@@ -236,8 +256,13 @@ class ConsoleApp(App):
                 msg += f"\n[yellow]{res['run_id']}: {escape(below)}; repeat it with r[/]"
         except HoexpError as exc:
             msg = f"[red]{escape(str(exc))}[/]"
-        self.call_from_thread(self._say, msg)
-        self.call_from_thread(self._refresh_table)
+        if self.closing or not self.is_running:  # the app is closing or gone: nothing to show it on
+            return
+        try:
+            self.call_from_thread(self._say, msg)
+            self.call_from_thread(self._refresh_table)
+        except RuntimeError:  # the app stopped meanwhile
+            pass
 
     def action_start(self) -> None:
         if self.ctl is None or self.next_run is None or self.ctl.running:
@@ -250,18 +275,6 @@ class ConsoleApp(App):
     def action_repeat(self) -> None:
         if self.ctl is not None and not self.ctl.running and (nxt := self.ctl.repeat_next()) is not None:
             self._ask(f"repeat {nxt.condition} {nxt.run_id}: why?", lambda r: self._launch(nxt, "repeat", r))
-
-    def action_abort(self) -> None:
-        if self.ctl is not None and self.ctl.running:
-            run = self.ctl.current
-            self._ask(f"abort {run.condition} {run.run_id}: why?", self._abort)
-
-    def _abort(self, reason: str) -> None:
-        try:
-            if self.ctl.abort(reason):
-                self._say(f"[yellow]abort requested[/] ({escape(reason) or 'no reason given'})")
-        except HoexpError as exc:
-            self._say(f"[red]{escape(str(exc))}[/]")
 
     def action_skip(self) -> None:
         if self.ctl is not None and not self.ctl.running and (nxt := self.next_run) is not None:
@@ -338,11 +351,19 @@ class ConsoleApp(App):
         except HoexpError as exc:
             self._say(f"[red]{escape(str(exc))}[/]")
 
-    def action_quit_console(self) -> None:
-        if self.ctl is not None:
-            self.ctl.close()
-        self.exit(0)
-
 
 def run_tui(plan_path, plan, subject, recordings, endpoint, station, loop_args) -> int:
-    return ConsoleApp(plan_path, plan, subject, recordings, endpoint, station, loop_args).run() or 0
+    """Run the console's UI; exit status 130 if closing it stopped a run, else 0 (1 after a crash).
+
+    Whatever ends the app (a crash included), a run still going is stopped and the controller closed."""
+    app = ConsoleApp(plan_path, plan, subject, recordings, endpoint, station, loop_args)
+    try:
+        app.run()
+    finally:
+        if not app.closing:  # not closed through close_console: a crash, or the app ended otherwise
+            app.stopped_run = stop_for_close(app.ctl)
+        if app.ctl is not None:
+            app.ctl.close()  # once: a second call does nothing
+    if app.stopped_run:
+        return 130
+    return app.return_code or 0
