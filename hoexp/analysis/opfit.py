@@ -174,27 +174,6 @@ def _to_time(data: FitData, spectra) -> np.ndarray:
     return sfft.irfft(spectra, data.n_fft, axis=-1)[..., data.start : data.end]
 
 
-def basis(data: FitData, tau_e, tau_x, w_nm, z_nm) -> np.ndarray:
-    """Responses to which (K_pe, K_pe T_L, K_px) are the coefficients, over the window.
-
-    Nonlinear parameters as arrays of shape (P,) (a population) or scalars.
-
-    Returns
-    -------
-    (P, 3, W) ndarray (or (P, 2, W) without output response)
-        ``H_nm e^{-s tau_e} e``, ``s H_nm e^{-s tau_e} e`` and ``-s H_nm e^{-s tau_x} x_p``.
-    """
-    s = data.s
-    tau_e, w_nm, z_nm = (np.atleast_1d(np.asarray(v, float))[:, None] for v in (tau_e, w_nm, z_nm))
-    hnm = _hnm(s, w_nm, z_nm)
-    ae = hnm * np.exp(-s * tau_e) * data.e_spec
-    parts = [ae, s * ae]
-    if data.has_x:
-        tau_x = np.atleast_1d(np.asarray(tau_x, float))[:, None]
-        parts.append(-s * hnm * np.exp(-s * tau_x) * data.xp_spec)
-    return _to_time(data, np.stack(parts, axis=1))
-
-
 def model_spectra(data: FitData, theta) -> dict[str, np.ndarray]:
     """Spectra of the model's error and output-response parts of u for parameters `theta`
     (in the order of ``data.keys``)."""
@@ -237,23 +216,7 @@ def jacobian(data: FitData, theta) -> np.ndarray:
     return _to_time(data, np.stack([cols[k] for k in data.keys])).T
 
 
-def _profile(data: FitData, nonlinear: np.ndarray):
-    """Cost and linear coefficients for a population of nonlinear parameters (P, 4 or 3)."""
-    nl = np.atleast_2d(nonlinear)
-    tau_x = nl[:, 1] if data.has_x else None
-    w_col = 2 if data.has_x else 1
-    phi = basis(data, nl[:, 0], tau_x, nl[:, w_col], nl[:, w_col + 1])  # (P, m, W)
-    gram = np.einsum("pmw,pnw->pmn", phi, phi)
-    rhs = np.einsum("pmw,w->pm", phi, data.u)
-    try:
-        coef = np.linalg.solve(gram, rhs[..., None])[..., 0]
-    except np.linalg.LinAlgError:
-        coef = np.stack([np.linalg.lstsq(g, r, rcond=None)[0] for g, r in zip(gram, rhs)])
-    cost = 0.5 * (data.u @ data.u - np.einsum("pm,pm->p", coef, rhs))
-    return cost, coef
-
-
-def _profile_freq(data: FitData, nonlinear: np.ndarray) -> np.ndarray:
+def _profile_freq(data: FitData, nonlinear: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Approximate cost of the global stage for a population (P, 4 or 3): the window treated as
     periodic, residual ``U - H E`` at the window's DFT bins in the signals' band, linear
     coefficients profiled out by real least squares on the stacked real and imaginary parts."""
@@ -271,7 +234,7 @@ def _profile_freq(data: FitData, nonlinear: np.ndarray) -> np.ndarray:
     gram = gram + 1e-12 * np.trace(gram, axis1=1, axis2=2)[:, None, None] * np.eye(gram.shape[1])
     coef = np.linalg.solve(gram, rhs[..., None])[..., 0]
     uu = float(np.vdot(data.w_u, data.w_u).real)
-    return 0.5 * (uu - np.einsum("pm,pm->p", coef, rhs))
+    return 0.5 * (uu - np.einsum("pm,pm->p", coef, rhs)), coef
 
 
 def _theta(data: FitData, nonlinear, coef) -> np.ndarray:
@@ -350,7 +313,7 @@ def fit_operator(data: FitData, *, seed: int = 0, popsize: int = 12, maxiter: in
         nl = np.asarray(nl, float)
         pop = nl.T if nl.ndim == 2 else nl[None, :]
         nfev += pop.shape[0]
-        c = _profile_freq(data, pop)
+        c, _ = _profile_freq(data, pop)
         return c if nl.ndim == 2 else float(c[0])
 
     de = optimize.differential_evolution(
@@ -365,7 +328,7 @@ def fit_operator(data: FitData, *, seed: int = 0, popsize: int = 12, maxiter: in
         vectorized=True,
         updating="deferred",
     )
-    _, coef = _profile(data, de.x[None, :])
+    _, coef = _profile_freq(data, de.x[None, :])
     theta0 = _theta(data, de.x, coef[0])
     keys = data.keys
     lo = np.array([BOUNDS.get(k, (-np.inf, np.inf))[0] for k in keys])
