@@ -102,3 +102,22 @@ def bounds95(theta, cov) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     theta = np.asarray(theta, float)
     sigma = np.sqrt(np.clip(np.diag(cov), 0.0, None))
     return sigma, theta - Z95 * sigma, theta + Z95 * sigma
+
+
+def fit_summary(fit, fs_hz: float, *, max_lag_s: float = MAX_LAG_S) -> dict:
+    """Estimates with coloured-residual 95 % bounds of an :class:`~hoexp.analysis.opfit.OperatorFit`.
+
+    Returns
+    -------
+    dict
+        ``<key>``, ``<key>_lo``, ``<key>_hi``, ``<key>_sd`` per parameter (the keys' units),
+        ``vaf`` (%), ``cost`` (deg^2), ``seconds``, ``nfev``.
+    """
+    cov = coloured_covariance(fit.jac, fit.residual, max_lag=int(round(max_lag_s * fs_hz)))
+    sigma, lo, hi = bounds95(fit.theta, cov)
+    out: dict = {}
+    for j, key in enumerate(fit.keys):
+        out.update({key: float(fit.theta[j]), f"{key}_lo": float(lo[j]), f"{key}_hi": float(hi[j])})
+        out[f"{key}_sd"] = float(sigma[j])
+    out.update(vaf=fit.vaf, cost=fit.cost, seconds=fit.seconds, nfev=fit.nfev)
+    return out

@@ -55,6 +55,32 @@ def add_parsers(sub) -> None:
         "--fn", type=float, default=None, metavar="F_N", help="with --c-from: the study's noise level F_n to use"
     )
     p.add_argument("--no-progress", action="store_true", help="do not show a progress bar")
+    add_table_args(p)
+    p.set_defaults(func=cmd_analyze)
+
+    p = sub.add_parser("analysis-service", help="analyse every recording announced on zenoh as it closes")
+    p.add_argument("--out", default="reports/live", metavar="DIR", help="report folder (default: %(default)s)")
+    zenoh_args(p)
+    p.add_argument("--grid", default=None, metavar="SPEC", help=GRID_HELP)
+    p.add_argument(
+        "--c",
+        default=None,
+        metavar="LIST",
+        help="mBIC penalty values c of the summary, comma-separated, e.g. 1,3,5,10 (default: the plan's)",
+    )
+    p.add_argument(
+        "--recordings",
+        required=True,
+        metavar="ROOT",
+        help="the recordings root: announced files are read only inside it; completed measurement runs "
+        "under it without a result are analysed at start (catches up after a restart)",
+    )
+    p.add_argument("--no-catch-up", action="store_true", help="do not scan ROOT for unanalysed runs at start")
+    p.set_defaults(func=cmd_analysis_service, extra="station")
+
+
+def add_table_args(p) -> None:
+    """The options that say how tables of other setups are read (``hoexp analyze``, ``hoexp fit``)."""
     t = p.add_argument_group(
         "tables of other setups",
         "how CSV/MAT/Parquet files are read (ignored for MCAP recordings); giving any of --u, --e, --x, --time, "
@@ -98,27 +124,6 @@ def add_parsers(sub) -> None:
     t.add_argument(
         "--condition", default=None, metavar="NAME", help="condition of every table (default: from the folders)"
     )
-    p.set_defaults(func=cmd_analyze)
-
-    p = sub.add_parser("analysis-service", help="analyse every recording announced on zenoh as it closes")
-    p.add_argument("--out", default="reports/live", metavar="DIR", help="report folder (default: %(default)s)")
-    zenoh_args(p)
-    p.add_argument("--grid", default=None, metavar="SPEC", help=GRID_HELP)
-    p.add_argument(
-        "--c",
-        default=None,
-        metavar="LIST",
-        help="mBIC penalty values c of the summary, comma-separated, e.g. 1,3,5,10 (default: the plan's)",
-    )
-    p.add_argument(
-        "--recordings",
-        required=True,
-        metavar="ROOT",
-        help="the recordings root: announced files are read only inside it; completed measurement runs "
-        "under it without a result are analysed at start (catches up after a restart)",
-    )
-    p.add_argument("--no-catch-up", action="store_true", help="do not scan ROOT for unanalysed runs at start")
-    p.set_defaults(func=cmd_analysis_service, extra="station")
 
 
 def c_from(args, grid, c_values):

@@ -65,6 +65,7 @@ def headless_session(
     from hoexp.experiment.session_runner import Session
     from hoexp.sim.clock import FastClock
     from hoexp.sim.closed_loop import remnant_gain
+    from hoexp.sim.pilot import for_condition as pilot_for_condition
     from hoexp.sim.platform import PlatformModel
     from hoexp.sim.sources import ModelPilotSource
 
@@ -78,6 +79,10 @@ def headless_session(
         k_n = {c: remnant_gain(plan, c, f_n) for c in plan.conditions}
     except ValueError as exc:  # an F_n the loop cannot reach
         raise HoexpError(f"--f-n {f_n}: {exc}") from None
+    # the parameters the pilot flies, per condition (a subject's own with a subject spread): the truth a fit checks
+    pilot_parameters = {
+        c: pilot_for_condition(plan, c, subject=subject).params.model_dump() for c in plan.conditions
+    }
     if make_platform is None:
 
         def make_platform(c):
@@ -89,14 +94,14 @@ def headless_session(
         sha,
         subject,
         Path(recordings),
-        make_source=lambda c: ModelPilotSource(plan, c, k_n=k_n[c]),
+        make_source=lambda c: ModelPilotSource(plan, c, k_n=k_n[c], subject=subject),
         make_platform=make_platform,
         make_clock=make_clock or FastClock,
         clock_name=clock_name,
         on_run_closed=on_run_closed,
         log=log,
         make_live=make_live,
-        extra={"pilot": "model", "f_n": f_n, "k_n": k_n},
+        extra={"pilot": "model", "f_n": f_n, "k_n": k_n, "pilot_parameters": pilot_parameters},
     )
     t0 = time.perf_counter()
     session.run()

@@ -245,6 +245,32 @@ class SimulatedPilot(_Strict):
     perceiving the platform's reported motion adds only tau_x - delay_s (default). ``false``
     adds the whole tau_x after the platform path (the behaviour of hoexp <= 0.2; for studies of
     an extra motion-system delay)."""
+    subject_spread: Annotated[float, Field(ge=0, le=1, allow_inf_nan=False)] = 0.0
+    """Spread between simulated subjects: each subject's parameters are the table's times
+    log-normal factors ``exp(subject_spread * z)``, z standard normal, drawn once per subject
+    and parameter (the same factor in every condition) from the plan seed and the subject id
+    (:meth:`subject_parameters`). 0: every subject is the table's mean operator."""
+
+    def subject_factors(self, plan_seed: int, subject: str) -> dict[str, float]:
+        """The log-normal factors of `subject`, one per parameter key (1 without a spread)."""
+        import hashlib
+
+        import numpy as np
+
+        keys = list(PilotParameters.model_fields)
+        if self.subject_spread == 0:
+            return dict.fromkeys(keys, 1.0)
+        digest = int.from_bytes(hashlib.sha256(f"subject_spread/{subject}".encode()).digest()[:8], "little")
+        z = np.random.default_rng([int(plan_seed), digest]).standard_normal(len(keys))
+        return {k: float(np.exp(self.subject_spread * zi)) for k, zi in zip(keys, z)}
+
+    def subject_parameters(self, name: str, plan_seed: int, subject: str | None) -> PilotParameters:
+        """The parameters of condition `name` for `subject` (the table's for None or no spread)."""
+        p = self.parameters[name]
+        if subject is None or self.subject_spread == 0:
+            return p
+        f = self.subject_factors(plan_seed, subject)
+        return PilotParameters(**{k: v * f[k] for k, v in p.model_dump().items()})
 
     def motion_path_delay_s(self, condition: Condition, platform: Platform) -> float:
         """Delay already in the path from x to what the pilot perceives of it, s (counted in tau_x)."""

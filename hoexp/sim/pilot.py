@@ -150,11 +150,16 @@ class SimulatedPilot:
         return u + n
 
 
-def for_condition(plan, condition: str, *, k_n=0.0, batch: int = 1, seed=0) -> SimulatedPilot:
-    """The plan's simulated pilot in `condition` (Table 4 parameters, tau_x counted as the plan says)."""
+def for_condition(plan, condition: str, *, k_n=0.0, batch: int = 1, seed=0, subject=None) -> SimulatedPilot:
+    """The plan's simulated pilot in `condition` (Table 4 parameters, tau_x counted as the plan says;
+    with ``simulated_pilot.subject_spread``, those of `subject`)."""
     sp = plan.simulated_pilot
+    params = sp.subject_parameters(condition, plan.seed, subject)
+    delay = sp.motion_path_delay_s(plan.conditions[condition], plan.platform)
+    if params.k_px > 0 and params.tau_x_s < delay:  # a drawn tau_x never goes below the path's delay
+        params = params.model_copy(update={"tau_x_s": delay})
     return SimulatedPilot(
-        sp.parameters[condition],
+        params,
         sp.remnant,
         plan.timing.dt_s,
         k_n=k_n,

@@ -54,16 +54,18 @@ class ModelPilotSource:
         Realizations.
     seed : int or numpy.random.SeedSequence
         Remnant seed.
+    subject : str, optional
+        The subject flown: with ``simulated_pilot.subject_spread`` its own parameters.
     """
 
-    def __init__(self, plan: Plan, condition: str, *, k_n, batch: int = 1, seed=0):
+    def __init__(self, plan: Plan, condition: str, *, k_n, batch: int = 1, seed=0, subject=None):
         if plan.simulated_pilot is None:
             from hoexp.errors import PlanError
 
             raise PlanError(f"plan {plan.name!r} has no simulated_pilot section; the model pilot needs one")
         self.condition = plan.conditions[condition]
         self.gain = plan.stick.gain
-        self.pilot = pilot_for_condition(plan, condition, k_n=k_n, batch=batch, seed=seed)
+        self.pilot = pilot_for_condition(plan, condition, k_n=k_n, batch=batch, seed=seed, subject=subject)
 
     def reset(self, seed=None) -> None:
         self.pilot.reset(seed)
