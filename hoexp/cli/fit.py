@@ -69,8 +69,12 @@ def cmd_fit(args) -> int:
         plan_out=args.plan_out,
         progress=not args.no_progress,
     )
+    training = [p for p, why in result["skipped"] if why == "a training run"]
+    if training:
+        print(f"  skipped {len(training)} training runs")
     for path, why in result["skipped"]:
-        print(f"  skipped {path}: {why}")
+        if why != "a training run":
+            print(f"  skipped {path}: {why}")
     for path, msg in result["errors"]:
         print(f"  error: {path}: {msg}")
     if "plan_out" in result:

@@ -80,9 +80,7 @@ def headless_session(
     except ValueError as exc:  # an F_n the loop cannot reach
         raise HoexpError(f"--f-n {f_n}: {exc}") from None
     # the parameters the pilot flies, per condition (a subject's own with a subject spread): the truth a fit checks
-    pilot_parameters = {
-        c: pilot_for_condition(plan, c, subject=subject).params.model_dump() for c in plan.conditions
-    }
+    pilot_parameters = {c: pilot_for_condition(plan, c, subject=subject).params.model_dump() for c in plan.conditions}
     if make_platform is None:
 
         def make_platform(c):

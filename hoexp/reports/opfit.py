@@ -50,7 +50,9 @@ def parse_x_response(text: str | None):
             k = w = float("nan")
         if np.isfinite(k) and np.isfinite(w) and k > 0 and w >= 0:
             return (k, w)
-    raise UsageError(f"--x-response {text!r}: give none, direct or washout:K_MF,OMEGA_MF (K_MF > 0, OMEGA_MF >= 0 rad/s)")
+    raise UsageError(
+        f"--x-response {text!r}: give none, direct or washout:K_MF,OMEGA_MF (K_MF > 0, OMEGA_MF >= 0 rad/s)"
+    )
 
 
 def plan_x_response(plan, condition: str):
@@ -63,7 +65,9 @@ def plan_x_response(plan, condition: str):
 
 def _fit(u, e, x, fs_hz, start, end, x_response) -> dict:
     t0 = time.perf_counter()
-    data = prepare(u, e, x if x_response is not None else None, fs_hz, start=start, end=end, washout=x_response or (1, 0))
+    data = prepare(
+        u, e, x if x_response is not None else None, fs_hz, start=start, end=end, washout=x_response or (1, 0)
+    )
     out = fit_summary(fit_operator(data, seed=SEED), fs_hz)
     out["seconds"] = time.perf_counter() - t0
     return out
@@ -77,7 +81,9 @@ def _record(run):
     sig = run.signals
     idx = np.flatnonzero(sig["in_window"])
     if len(idx) != plan.timing.n_window or idx[-1] - idx[0] + 1 != len(idx):
-        raise RecordingError(f"{run.path}: the measurement window has {len(idx)} samples, the plan needs {plan.timing.n_window}")
+        raise RecordingError(
+            f"{run.path}: the measurement window has {len(idx)} samples, the plan needs {plan.timing.n_window}"
+        )
     end = int(idx[-1]) + 1
     return sig["u"][:end], sig["e"][:end], sig["x"][:end], int(idx[0]), end, plan
 
@@ -88,7 +94,8 @@ def _truth(run, condition) -> dict:
     except ValueError:
         return {}
     values = (extra.get("pilot_parameters") or {}).get(str(condition)) or {}
-    return {f"true_{k}": float(v) for k, v in values.items() if k in PARAMETER_KEYS}
+    keys = PARAMETER_KEYS if float(values.get("k_px", 0) or 0) > 0 else E_KEYS
+    return {f"true_{k}": float(v) for k, v in values.items() if k in keys}
 
 
 def _head(rec, plan, **more) -> dict:
@@ -207,7 +214,9 @@ def fit_all(paths, *, tables=None, x_response="auto", client=None, progress=Fals
     by_group: dict[tuple, list] = {}
     for r in foreign:
         by_group.setdefault(("table", r.subject, r.condition), []).append(r)
-    groups.update({k: (fit_tables, (v,), dict(x_response=x_response)) for k, v in sorted(by_group.items()) if len(v) > 1})
+    groups.update(
+        {k: (fit_tables, (v,), dict(x_response=x_response)) for k, v in sorted(by_group.items()) if len(v) > 1}
+    )
     done = _run_all(client, groups, progress, "averages")
     averages = []
     for key in groups:
