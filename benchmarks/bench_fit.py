@@ -63,9 +63,15 @@ def main() -> None:
         fit = fit_operator(data)
         summary = fit_summary(fit, 100.0)
         times.append(time.perf_counter() - t0)
-    print(f"condition {cond}, F_n {args.f_n}, {end} samples ({end - first} in the window), {fit.nfev} model evaluations")
-    print("  " + ", ".join(f"{k} {summary[k]:.4g} [{summary[k + '_lo']:.4g}, {summary[k + '_hi']:.4g}]" for k in fit.keys))
-    print(f"fit time per run: min {min(times):.2f} s, median {np.median(times):.2f} s over {len(times)} (target <= 3 s)")
+    print(
+        f"condition {cond}, F_n {args.f_n}, {end} samples ({end - first} in the window), {fit.nfev} model evaluations"
+    )
+    print(
+        "  " + ", ".join(f"{k} {summary[k]:.4g} [{summary[k + '_lo']:.4g}, {summary[k + '_hi']:.4g}]" for k in fit.keys)
+    )
+    print(
+        f"fit time per run: min {min(times):.2f} s, median {np.median(times):.2f} s over {len(times)} (target <= 3 s)"
+    )
 
 
 if __name__ == "__main__":
