@@ -21,21 +21,7 @@ def add_parsers(sub) -> None:
         "Parquet with named columns, any rate >= 25 Hz; see docs/foreign-data.md), per run and averaged per "
         "subject and condition, into tables, JSON and the paper's figures.",
     )
-    p.add_argument(
-        "paths",
-        nargs="+",
-        metavar="PATH",
-        help="recordings (MCAP files or folders, e.g. a whole session) and/or tables (.csv, .tsv, .mat, .parquet "
-        "files or folders of them: <subject>/<condition>/<run>.csv)",
-    )
-    p.add_argument("--out", default="reports/analysis", metavar="DIR", help="report folder (default: %(default)s)")
-    p.add_argument(
-        "--scheduler",
-        default=None,
-        metavar="ADDRESS",
-        help="address of an existing Dask scheduler (extra 'cluster'; default: a local Dask cluster "
-        "if Dask is installed, else a local process pool)",
-    )
+    add_dataset_args(p, "reports/analysis")
     p.add_argument("--grid", default=None, metavar="SPEC", help=GRID_HELP)
     p.add_argument(
         "--c",
@@ -83,6 +69,26 @@ def add_parsers(sub) -> None:
     )
     p.add_argument("--no-catch-up", action="store_true", help="do not scan ROOT for unanalysed runs at start")
     p.set_defaults(func=cmd_analysis_service, extra="station")
+
+
+def add_dataset_args(p, out_default: str) -> None:
+    """PATH..., ``--out`` and ``--scheduler``: what ``hoexp analyze`` and ``hoexp fit`` read, where they
+    write, and on which Dask scheduler they run."""
+    p.add_argument(
+        "paths",
+        nargs="+",
+        metavar="PATH",
+        help="recordings (MCAP files or folders, e.g. a whole session) and/or tables (.csv, .tsv, .mat, .parquet "
+        "files or folders of them: <subject>/<condition>/<run>.csv)",
+    )
+    p.add_argument("--out", default=out_default, metavar="DIR", help="report folder (default: %(default)s)")
+    p.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDRESS",
+        help="address of an existing Dask scheduler (extra 'cluster'; default: a local Dask cluster "
+        "if Dask is installed, else a local process pool)",
+    )
 
 
 def add_table_args(p) -> None:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from hoexp.cli.analysis import add_table_args, table_spec
+from hoexp.cli.analysis import add_dataset_args, add_table_args, table_spec
 from hoexp.errors import ExitStatus, UsageError
 
 
@@ -17,27 +17,13 @@ def add_parsers(sub) -> None:
         "95 % bounds corrected for coloured residuals; docs/fit.md): fits.csv, table4.csv (means over subjects), "
         "Fig. 10, and with --plan-out a plan whose simulated pilot is this lab's mean operator.",
     )
-    p.add_argument(
-        "paths",
-        nargs="+",
-        metavar="PATH",
-        help="recordings (MCAP files or folders, e.g. whole sessions) and/or tables of other setups (.csv, .tsv, "
-        ".mat, .parquet files or folders of them: <subject>/<condition>/<run>.csv)",
-    )
-    p.add_argument("--out", default="reports/fit", metavar="DIR", help="report folder (default: %(default)s)")
+    add_dataset_args(p, "reports/fit")
     p.add_argument(
         "--plan-out",
         default=None,
         metavar="FILE",
         help="write a copy of the recordings' plan whose simulated_pilot.parameters are the fitted means "
         "(for `hoexp montecarlo FILE`)",
-    )
-    p.add_argument(
-        "--scheduler",
-        default=None,
-        metavar="ADDRESS",
-        help="address of an existing Dask scheduler (extra 'cluster'; default: a local Dask cluster "
-        "if Dask is installed, else a local process pool)",
     )
     p.add_argument("--workers", type=int, default=None, metavar="N", help="local worker processes (default: all cores)")
     p.add_argument("--no-progress", action="store_true", help="do not show a progress bar")
