@@ -31,6 +31,7 @@ EXTRAS = {
     "replay": ("rerun", "pygame"),
     "cluster": ("dask", "distributed"),
     "data": ("pyarrow",),
+    "stats": ("pingouin", "pandas", "jinja2"),
 }
 """The optional parts (pip extras) and the top-level modules each installs (see pyproject.toml)."""
 

@@ -60,9 +60,9 @@ def test_locks_pin_every_package_with_hashes_and_agree():
         assert all("==" in ln and ln.rstrip().endswith("\\") for ln in reqs), path  # pinned, hashes follow
     assert set(core) <= set(full)
     assert all(core[n] == full[n] for n in core), "core.txt must use the pins of lock.txt"
-    for name in ("rerun-sdk", "eclipse-zenoh", "textual", "dask", "pytest", "setuptools"):
+    for name in ("rerun-sdk", "eclipse-zenoh", "textual", "dask", "pingouin", "jinja2", "pytest", "setuptools"):
         assert name in full
-    for name in ("rerun-sdk", "eclipse-zenoh", "textual", "pygame", "dask", "distributed"):
+    for name in ("rerun-sdk", "eclipse-zenoh", "textual", "pygame", "dask", "distributed", "pingouin", "pandas"):
         assert name not in core, f"{name} is an optional part, not core"
 
 
