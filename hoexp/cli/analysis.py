@@ -181,6 +181,9 @@ def cmd_analyze(args) -> int:
             print(f"note: {note}")
         print("\n".join(selection_lines(result["groups"], c_info["c"])))
         print(f"c and its source: {write_c_from(Path(args.out), c_info).resolve()}")
+    from hoexp.reports.stats_report import stats_lines
+
+    print("\n".join(stats_lines(result["stats"])))
     print(f"report: {Path(args.out).resolve()}")
     return ExitStatus.PARTIAL if result["errors"] else ExitStatus.OK
 

@@ -7,7 +7,8 @@ are runs too: each file is read and validated here, identified like a recording 
 averaged per subject and condition (from the folders, see ``docs/foreign-data.md``). The work is spread over a Dask cluster (extra ``cluster``): a local one on
 this machine's cores by default (scheduler and workers bound to 127.0.0.1, no dashboard), or
 an existing one given by its address; without Dask, over a local process pool
-(:mod:`hoexp.parallel`).
+(:mod:`hoexp.parallel`). With two or more subjects, ``stats.json`` and ``posthoc.csv`` hold the
+repeated-measures ANOVA of the critical c over conditions (:mod:`hoexp.reports.stats_report`).
 """
 
 from __future__ import annotations
@@ -30,6 +31,7 @@ from hoexp.reports.report import (
     write_json,
     write_tables,
 )
+from hoexp.reports.stats_report import write_stats
 
 
 def _guarded(fn, *args, **kwargs):
@@ -200,6 +202,7 @@ def analyze_paths(
         if own:
             close_client(client)
     write_report(out, runs, groups)
+    stats = write_stats(out, groups)
     if log:
         log(
             f"analysed {len(runs)} runs, {len(groups)} subject x condition averages"
@@ -207,7 +210,7 @@ def analyze_paths(
         )
         for _file, msg in errors:
             log(f"  error: {msg}")
-    return dict(runs=runs, groups=groups, errors=errors, skipped=skipped)
+    return dict(runs=runs, groups=groups, errors=errors, skipped=skipped, stats=stats)
 
 
 def _below_quality(runs: list[dict], skipped: list) -> set[str]:
