@@ -23,7 +23,7 @@ import sys
 from hoexp import __version__
 from hoexp.errors import DEBUG_ENV, ExitStatus, HoexpError
 
-GROUPS = ("experiment", "analysis", "fit", "station", "lab", "montecarlo", "replay", "exchange")
+GROUPS = ("experiment", "analysis", "fit", "station", "lab", "montecarlo", "study", "replay", "exchange")
 """The command groups, in the order ``hoexp --help`` lists them: ``hoexp.cli.<group>``."""
 
 EXTRAS = {

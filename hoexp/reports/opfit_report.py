@@ -126,9 +126,22 @@ def _plan_yaml_of(rows: list[dict]) -> tuple[str, str]:
 
 
 def fit_paths(
-    paths, out, *, scheduler=None, workers=None, tables=None, x_response="auto", plan_out=None, progress=True, log=print
+    paths,
+    out,
+    *,
+    scheduler=None,
+    workers=None,
+    tables=None,
+    x_response="auto",
+    plan_out=None,
+    progress=True,
+    log=print,
+    client=None,
 ) -> dict:
-    """Fit everything in `paths` and write the report into `out` (see the module docstring)."""
+    """Fit everything in `paths` and write the report into `out` (see the module docstring).
+
+    With `client` (a Dask client or :class:`hoexp.parallel.LocalPool`) the fits run there and the
+    client stays open; else one is opened from `scheduler`/`workers` and closed."""
     from hoexp.parallel import close_client, open_client
     from hoexp.reports.fig10 import fig10
 
@@ -137,11 +150,13 @@ def fit_paths(
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise HoexpError(f"{out}: cannot create the report folder ({exc})") from None
-    client = open_client(scheduler, workers)
+    own = client is None
+    client = client or open_client(scheduler, workers)
     try:
         result = fit_all(paths, tables=tables, x_response=x_response, client=client, progress=progress, log=log)
     finally:
-        close_client(client)
+        if own:
+            close_client(client)
     rows = result["runs"] + result["averages"]
     if not rows:
         raise HoexpError("nothing could be fitted:" + "".join(f"\n  {f}: {m}" for f, m in result["errors"][:20]))

@@ -21,6 +21,7 @@ LAYERS = [
     ("hoexp.station",),
     ("hoexp.reports",),
     ("hoexp.montecarlo", "hoexp.replay", "hoexp.console"),
+    ("hoexp.study",),  # the results section: runs the analysis, the fit and the Monte Carlo study
     ("hoexp.cli",),
     ("hoexp.__main__",),
 ]

@@ -129,3 +129,12 @@ def test_interface_files_are_package_data():
     covered = {p for p in data if any(p.match(g) and len(p.parts) == len(Path(g).parts) for g in globs)}
     assert data and covered == data, sorted(map(str, data - covered))
     assert {"motion.h", "proto/hoexp/tick_sample.proto", "json/RecordingClosed.v1.schema.json"} <= set(map(str, data))
+
+
+def test_the_study_report_template_is_package_data():
+    """`hoexp study`'s report.html template (hoexp/study/templates/) travels in the wheel."""
+    folder = ROOT / "hoexp" / "study"
+    globs = PYPROJECT["tool"]["setuptools"]["package-data"]["hoexp.study"]
+    data = {p.relative_to(folder) for p in folder.rglob("*") if p.is_file() and p.suffix not in (".py", ".pyc")}
+    covered = {p for p in data if any(p.match(g) and len(p.parts) == len(Path(g).parts) for g in globs)}
+    assert Path("templates/report.html.j2") in data and covered == data, sorted(map(str, data - covered))
