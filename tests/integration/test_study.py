@@ -21,7 +21,7 @@ from tests.conftest import PLANS
 
 pytest.importorskip("pingouin")
 pytest.importorskip("jinja2")
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.timeout(2400)]  # five whole sessions first: ~9 min on a busy 2-core machine
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 FIGURES = ("fig6a", "fig6b", "fig8b", "fig10", "fig9")
