@@ -7,13 +7,18 @@ asking. The stop itself is :mod:`hoexp.console.stopping`'s, motion first.
 
 from __future__ import annotations
 
+import os
 import threading
+import time
 
 from rich.markup import escape
 
 from hoexp.console.screens import ConfirmScreen, LineScreen
 from hoexp.console.stopping import stop_for_close
 from hoexp.errors import HoexpError
+
+EXIT_GRACE_S = 5.0
+"""After closing, how long the app may take to exit before the process ends itself, s."""
 
 
 class StopKeys:
@@ -74,9 +79,22 @@ class StopKeys:
         def close() -> None:
             if self.ctl is not None:
                 self.ctl.close()
-            try:
-                self.call_from_thread(self.exit, 130 if self.stopped_run else 0)
-            except RuntimeError:  # the app has stopped already
-                pass
+            code = 130 if self.stopped_run else 0
+            # Asking the app to exit may never return: after SIGHUP (the terminal closed) Textual's
+            # main loop can block writing to the dead terminal. Everything that matters is done
+            # (the run stopped, the processes stopped, the lock released), so a console still here
+            # EXIT_GRACE_S later ends the process itself, with the same status.
+            threading.Thread(target=self._exit_app, args=(code,), name="console-exit", daemon=True).start()
+            deadline = time.monotonic() + EXIT_GRACE_S
+            while self.is_running and time.monotonic() < deadline:
+                time.sleep(0.1)
+            if self.is_running:  # stuck (a process of its own: a test's app ends normally and is not running)
+                os._exit(code)
 
         threading.Thread(target=close, name="console-close", daemon=True).start()
+
+    def _exit_app(self, code: int) -> None:
+        try:
+            self.call_from_thread(self.exit, code)
+        except RuntimeError:  # the app has stopped already
+            pass

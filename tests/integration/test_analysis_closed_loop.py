@@ -67,7 +67,7 @@ def test_analyze_full_smoke_session(tmp_path):
     )
     assert len(result["runs"]) == 4 and len(result["groups"]) == 2 and not result["errors"]
     lines = (out / "runs.csv").read_text().splitlines()
-    assert lines[0].startswith("subject,condition,run_id,rms_e_deg,file,critical_c,c1_orders")
+    assert lines[0].startswith("subject,condition,run_id,rms_e_deg,quality,file,critical_c,c1_orders")
     assert len(lines) == 5
     for name in ("fig6a_output_response.png", "fig6b_vaf.png", "fig8b_critical_c.png", "fig7_bode_smoke_2_C3.png"):
         assert (out / name).stat().st_size > 10_000

@@ -199,7 +199,9 @@ def test_cli_analyses_a_csv_at_60_hz_and_a_mat_file_at_120_hz(tmp_path, loop, mc
     for name in ("fig6a_output_response.png", "fig6b_vaf.png", "fig8b_critical_c.png", "fig7_bode_S1_C3.png"):
         assert (out / name).stat().st_size > 10_000, name
     lines = (out / "runs.csv").read_text().splitlines()
-    assert lines[0].startswith("subject,condition,run_id,rms_e_deg,file,critical_c,c1_orders") and len(lines) == 3
+    assert (
+        lines[0].startswith("subject,condition,run_id,rms_e_deg,quality,file,critical_c,c1_orders") and len(lines) == 3
+    )
     r60, r120 = (json.loads((out / "runs" / f"S1_C3_{k}.json").read_text()) for k in ("run60", "run120"))
     # the 60 Hz file and the same data at 120 Hz select the same orders at c = 5 (and at every c given)
     assert [s["c"] for s in r60["selected"]] == [1, 3, 5, 10, 20, 30, 50]

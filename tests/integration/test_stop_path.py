@@ -338,9 +338,11 @@ def test_quitting_during_a_run_can_be_refused(short_plan, tmp_path):
     assert app.return_value == 0 and not app.stopped_run
 
 
-def test_hoexp_console_exits_130_on_sigterm_during_a_run(short_plan, tmp_path):
-    """The console process itself (Textual in a pseudo-terminal): SIGTERM stops the run first,
-    closes everything, exits 130."""
+@pytest.mark.parametrize("how", ["SIGTERM", "terminal closed"])
+def test_hoexp_console_exits_130_on_sigterm_during_a_run(short_plan, tmp_path, how):
+    """The console process itself (Textual in a pseudo-terminal): SIGTERM, or the terminal closing
+    (SIGHUP; Textual's output then blocks on the dead terminal), stops the run first, closes
+    everything, exits 130 and leaves no process of its station behind."""
     import pty
 
     endpoint = f"tcp/127.0.0.1:{free_port()}"
@@ -370,10 +372,15 @@ def test_hoexp_console_exits_130_on_sigterm_during_a_run(short_plan, tmp_path):
         _until("a recording", lambda: read_some() or list(folder.glob("*/*.mcap")), 60)
         path = next(folder.glob("*/*.mcap"))
         _until("the run to move", lambda: read_some() or _ticks(path) >= 150, 60)
-        os.kill(pid, signal.SIGTERM)
+        if how == "SIGTERM":
+            os.kill(pid, signal.SIGTERM)
+        else:
+            os.close(fd)  # the terminal closes: the kernel sends SIGHUP to the console
+            fd = None
         deadline = time.monotonic() + 40
         while time.monotonic() < deadline:
-            read_some()
+            if fd is not None:
+                read_some()
             done, status = os.waitpid(pid, os.WNOHANG)
             if done:
                 break
@@ -382,11 +389,14 @@ def test_hoexp_console_exits_130_on_sigterm_during_a_run(short_plan, tmp_path):
             os.kill(pid, signal.SIGKILL)
             raise AssertionError("the console did not exit")
     finally:
-        os.close(fd)
+        if fd is not None:
+            os.close(fd)
     assert os.waitstatus_to_exitcode(status) == 130
     ev = check_ramp(path)
     assert ev["events"]["run_end"]["reason"] == "console closed"
-    KEY_TO_RAMP["console SIGTERM"] = ev["age_ticks"]
+    KEY_TO_RAMP[f"console {how}"] = ev["age_ticks"]
+    left = subprocess.run(["pgrep", "-f", f"--endpoint {endpoint}"], capture_output=True, text=True).stdout.split()
+    assert not left, f"processes of the console's station left: {left}"
     events = [json.loads(line) for line in (folder / "session.log.jsonl").read_text().splitlines()]
     assert "operator_abort" in [e["event"] for e in events]
 
