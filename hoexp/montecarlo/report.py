@@ -3,7 +3,8 @@
 :func:`montecarlo` is what ``hoexp montecarlo`` runs. The report folder holds
 
 =====================  ==========================================================================
-``study.json``         plan fingerprint, Kc, ARX grid, averaged runs (what the results depend on)
+``study.json``         what the results depend on (plan fingerprint, Kc, ARX grid, averaged
+                       runs) and the simulated pilot's parameters per condition
 ``results/``           one JSON per realization (the study's state; resumption skips them)
 ``fig9.csv``           condition, f_n, c, output_response_fraction, mean_vaf
 ``realizations.csv``   one row per realization (seed, K_n, measured F_n, critical c, orders)

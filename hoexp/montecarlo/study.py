@@ -9,8 +9,9 @@ each on the ARX grid. Every realization's result is one small JSON file
 written atomically (temporary file, then rename) by the client as tasks finish, so an
 interrupted study leaves only complete files and resumes by skipping them; the summary tables
 and figures are rebuilt from the files. ``<out>/study.json`` records what the results depend
-on (plan fingerprint, Kc, ARX grid, number of averaged runs); a folder holding results of
-another Kc, grid, plan or ``--average-runs`` is refused rather than mixed.
+on (plan fingerprint, Kc, ARX grid, number of averaged runs) and the simulated pilot's
+parameters per condition; a folder holding results of another Kc, grid, plan or
+``--average-runs`` is refused rather than mixed.
 
 With ``average_runs = N > 1`` every realization is the sample-by-sample average of N runs of
 the same condition and F_n with independent remnants (seeds :func:`run_seeds`), identified once,
@@ -311,6 +312,8 @@ def _study_metadata(spec: StudySpec) -> dict:
         grid_size=spec.grid.size,
         average_runs=spec.average_runs,
         c_sweep=dict(start=float(C_SWEEP[0]), stop=float(C_SWEEP[-1]), n=int(C_SWEEP.size)),
+        # the operator the study simulates (e.g. a plan fitted by `hoexp fit --plan-out`)
+        pilot_parameters={c: spec.plan.simulated_pilot.parameters[c].model_dump(mode="json") for c in spec.conditions},
     )
 
 

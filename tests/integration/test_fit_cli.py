@@ -30,11 +30,18 @@ def _rows(path):
         return list(csv.DictReader(fh))
 
 
-def test_fit_recordings_of_subjects_that_differ(spread_sessions, capsys):
+@pytest.fixture(scope="module")
+def fitted(spread_sessions):
+    """``hoexp fit`` of the sessions with ``--plan-out``: (report folder, fitted plan)."""
     out = spread_sessions / "fit"
     plan_out = spread_sessions / "fitted.yaml"
     argv = [str(spread_sessions / "rec"), "--out", str(out), "--workers", "1", "--no-progress"]
     assert main(["fit", *argv, "--plan-out", str(plan_out)]) == 0
+    return out, plan_out
+
+
+def test_fit_recordings_of_subjects_that_differ(fitted):
+    out, plan_out = fitted
     rows = _rows(out / "fits.csv")
     assert len(rows) == 2 * 2 * 2 + 2 * 2  # 2 subjects x 2 conditions x 2 runs, and their averages
     assert {r["run"] for r in rows} == {"measurement-01", "measurement-02", "average"}
@@ -58,10 +65,46 @@ def test_fit_recordings_of_subjects_that_differ(spread_sessions, capsys):
     from hoexp.plan import load_plan
     from hoexp.sim.pilot import for_condition
 
-    fitted = load_plan(plan_out)
-    assert fitted.simulated_pilot.parameters["C3"].k_pe == pytest.approx(float(t4[1]["k_pe"]), abs=1e-4)
-    assert fitted.simulated_pilot.subject_spread == 0
-    for_condition(fitted, "C3")
+    plan = load_plan(plan_out)
+    assert plan.simulated_pilot.parameters["C3"].k_pe == pytest.approx(float(t4[1]["k_pe"]), abs=1e-4)
+    assert plan.simulated_pilot.subject_spread == 0
+    for_condition(plan, "C3")
+
+
+def test_fitted_plan_feeds_montecarlo(spread_sessions, fitted, capsys):
+    """``hoexp montecarlo FITTED --experiment RECORDINGS`` simulates the fitted operator."""
+    import json
+
+    from hoexp.montecarlo.study import plan_fingerprint
+    from hoexp.plan import load_plan
+
+    out, plan_out = fitted
+    t4 = {r["condition"]: r for r in _rows(out / "table4.csv")}
+    study = spread_sessions / "mc"
+    grid = "n_a=1-3,n_be=1-3,n_ke=0-9,n_bx=0-2,n_kx=0-5"
+    argv = ["montecarlo", str(plan_out), "--conditions", "C0,C3", "--fn", "0.1", "--realizations", "2"]
+    argv += ["--grid", grid, "--workers", "0", "--out", str(study), "--no-progress"]
+    assert main([*argv, "--experiment", str(spread_sessions / "rec")]) == 0
+    text = capsys.readouterr().out
+    assert "Monte Carlo study of smoke_spread" in text and "4 computed" in text
+    meta = json.loads((study / "study.json").read_text())
+    fitted_plan = load_plan(plan_out)
+    assert meta["plan_fingerprint"] == plan_fingerprint(fitted_plan)
+    # the study flew the fitted means (table4.csv, rounded to 4 decimals in the plan), not the smoke plan's
+    smoke = load_plan(PLANS / "smoke.yaml").simulated_pilot.parameters
+    for cond in ("C0", "C3"):
+        flown = meta["pilot_parameters"][cond]
+        for key, value in flown.items():
+            if t4[cond].get(key):
+                assert value == pytest.approx(float(t4[cond][key]), abs=6e-5), (cond, key)
+        assert flown["k_pe"] != smoke[cond].k_pe
+    assert meta["pilot_parameters"]["C3"]["k_px"] > 0 and meta["pilot_parameters"]["C0"]["k_px"] == 0
+    # every realization result belongs to that plan, and the comparison with the recordings ran
+    results = sorted((study / "results").rglob("*.json"))
+    assert len(results) == 4
+    assert {json.loads(p.read_text())["plan_fingerprint"] for p in results} == {meta["plan_fingerprint"]}
+    assert {r["condition"] for r in _rows(study / "realizations.csv")} == {"C0", "C3"}
+    assert {r["condition"] for r in _rows(study / "r2.csv")} == {"C0", "C3"}
 
 
 def test_fit_errors_are_one_line(tmp_path, capsys):
