@@ -183,7 +183,7 @@ def test_noiseless_independent_loop_is_recovered(foreign_fits):
     rel = {k: float(row[k]) / v - 1 for k, v in DIRECT.items()}
     print("\nno remnant: relative errors " + ", ".join(f"{k} {100 * r:+.3f} %" for k, r in rel.items()))
     for key, value in DIRECT.items():
-        assert float(row[key]) == pytest.approx(value, rel=5e-3), key
+        assert float(row[key]) == pytest.approx(value, rel=1e-3), key
     assert float(row["vaf"]) > 99.9
 
 
