@@ -16,7 +16,8 @@ plus a metadata record ``hoexp.run`` holding the info dict with all values as st
 Every message's log time is ``start_time_ns + round(t * 1e9)``, ``start_time_ns`` being the wall
 clock (Unix epoch, ns) when the writer opened the file.
 
-Crash safety: messages collect in an in-memory chunk; whenever the run time has advanced by
+Crash safety: messages collect in an in-memory chunk (ticks first packed in a buffer and encoded
+all at once, :mod:`hoexp.recording._tickbatch`, before anything else is written or flushed); whenever the run time has advanced by
 ``flush_interval_s`` since the last flush (and after every event of level WARNING or above), the
 chunk is closed, compressed and handed to the operating system. A process killed with SIGKILL
 therefore loses at most the last ``flush_interval_s`` of run time; the rest can be read with
@@ -32,6 +33,7 @@ from __future__ import annotations
 
 import json
 import os
+import struct
 import time
 from collections.abc import Mapping
 from pathlib import Path
@@ -42,6 +44,7 @@ from mcap.writer import CompressionType, Writer
 
 from hoexp import __version__
 from hoexp.errors import RecordingError, RecordingFault
+from hoexp.recording._tickbatch import ROW, TickBatch
 from hoexp.recording.salvage import Reserve, seal
 from hoexp.recording.schema import (
     DISPLAY_FRAME_SCHEMA,
@@ -160,7 +163,8 @@ class RunWriter:
                 raise RecordingFault(f"cannot write recording {self.path}: {err.strerror or err}") from None
             raise
         self._closed = False
-        self._add = self._writer.add_message  # pre-bound for the hot path
+        self._add = self._writer.add_message
+        self._pack, self._rows = ROW.pack_into, self._ticks.buffer  # pre-bound for the hot path
         self._next_flush_t = self.flush_interval_s
 
     # -- opening ---------------------------------------------------------------------------
@@ -198,6 +202,8 @@ class RunWriter:
         self._info_cid = w.register_channel("/run/info", "protobuf", info_schema)
         self._event_cid = w.register_channel("/run/events", "protobuf", log_schema)
         self._frame_cid = w.register_channel("/display/frame", "protobuf", frame_schema)
+        self._ticks = TickBatch(w, self._tick_cid)
+        self._room = self._ticks.room()
         self.frames_written = 0
         meta = {str(key): metadata_str(value) for key, value in info.items()}
         meta.update(
@@ -232,16 +238,32 @@ class RunWriter:
             raise RecordingFault(f"recording {self.path} is closed; cannot write a tick")
         t = sample[1]
         ns = self.start_time_ns + round(t * 1e9)
-        data = TickSampleMsg(**dict(zip(TICK_FIELDS, sample))).SerializeToString()
-        try:  # a full chunk (1 MiB) is written inside add_message
-            self._add(self._tick_cid, ns, data, ns, self.ticks_written & 0xFFFFFFFF)
-        except OSError as err:
-            raise self._failed(err) from None
+        batch = self._ticks
+        n = batch.n
+        if n == 0:
+            batch.first_sequence = self.ticks_written
+        try:
+            self._pack(self._rows, n * ROW.size, ns, *sample)
+        except struct.error as err:  # k not an int64, log time out of range, not 19 values
+            raise ValueError(f"cannot record tick {sample!r}: {err}") from None
+        batch.n = n + 1
         self.ticks_written += 1
         self.last_t = t
         if t >= self._next_flush_t:
             self._flush_now()
             self._next_flush_t = t + self.flush_interval_s
+        elif n + 1 >= self._room:  # the buffer is full, or the chunk (1 MiB) may be
+            self._drain()
+
+    def _drain(self) -> None:
+        """Encode the buffered ticks into the open chunk (before any other message, flush or the
+        footer, so the file's order is the order of the calls)."""
+        try:  # a full chunk is written to the file here
+            self._ticks.drain()
+        except OSError as err:
+            raise self._failed(err) from None
+        finally:
+            self._room = self._ticks.room()
 
     def write_frame(self, frame: Mapping[str, Any]) -> None:
         """Append one session-display frame report (the :data:`~hoexp.recording.schema.DISPLAY_FRAME_FIELDS`
@@ -252,10 +274,12 @@ class RunWriter:
             raise RecordingFault(f"recording {self.path} is closed; cannot write a display frame")
         ns = int(frame["flip_ns"])
         data = DisplayFrameMsg(**frame).SerializeToString()
+        self._drain()
         try:
             self._add(self._frame_cid, ns, data, ns, self.frames_written & 0xFFFFFFFF)
         except OSError as err:
             raise self._failed(err) from None
+        self._room = self._ticks.room()
         self.frames_written += 1
 
     def write_event(self, t_s: float, kind: str, *, level: str = "INFO", **details: Any) -> None:
@@ -308,10 +332,12 @@ class RunWriter:
         if self.failure is not None:
             return
         try:
+            self._ticks.drain()
             self._add(message.channel_id, ns, message.data, ns, message.sequence)
         except OSError as err:
             self._failed(err)  # the event is kept in _since_flush; close() seals the file with it
             return
+        self._room = self._ticks.room()
         if level_number >= LEVELS["WARNING"] or kind == "run_end":
             try:
                 self._flush_now()
@@ -333,11 +359,14 @@ class RunWriter:
     def _flush_now(self) -> None:
         if self.failure is not None:
             raise self.failure
+        self._drain()
         try:
             self._writer.flush()
             self._file.flush()
         except OSError as err:
             raise self._failed(err) from None
+        finally:
+            self._room = self._ticks.room()
         self.flushes += 1
         self._good_bytes = self._file.tell()
         self.ticks_kept = self.ticks_written
@@ -369,6 +398,7 @@ class RunWriter:
         self._closed = True
         if self.failure is None:
             try:
+                self._ticks.drain()
                 self._writer.finish()
                 self._file.flush()
                 os.fsync(self._file.fileno())
