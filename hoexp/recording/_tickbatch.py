@@ -19,62 +19,67 @@ it equals its default: ``k == 0``, ``in_window`` false, a double whose bits are 
 from __future__ import annotations
 
 import struct
+from itertools import chain
 
 import numpy as np
+from google.protobuf import descriptor_pb2
+from mcap.opcode import Opcode
 from mcap.records import MessageIndex
 
-from hoexp.recording.schema import TickSampleMsg
+from hoexp.recording.schema import TickSampleMsg, tick_field_type
 from hoexp.sim.signals import TICK_FIELDS
+
+_F = descriptor_pb2.FieldDescriptorProto
 
 __all__ = ["ROW", "TickBatch", "append_records", "bulk_capable", "encode_records"]
 
-ROW = struct.Struct("<Qqd?" + "d" * (len(TICK_FIELDS) - 3))
+ROW = struct.Struct("<Qqd?16d")
 """One buffered tick: log time (ns), then the :data:`TICK_FIELDS` values (k, t, in_window, 16 doubles)."""
-_ROW_DTYPE = np.dtype([("ns", "<u8"), ("k", "<i8"), ("t", "<f8"), ("w", "u1"), ("v", "<f8", (len(TICK_FIELDS) - 3,))])
-assert _ROW_DTYPE.itemsize == ROW.size
-_N_DOUBLE = len(TICK_FIELDS) - 2  # t and the 16 after in_window
-_OPCODE_MESSAGE = 0x05
-_HEADER = 31  # opcode 1 + record length 8 + channel 2 + sequence 4 + log time 8 + publish time 8
+if len(TICK_FIELDS) != 19 or [tick_field_type(name) for name in TICK_FIELDS] != [
+    _F.TYPE_INT64,
+    _F.TYPE_DOUBLE,
+    _F.TYPE_BOOL,
+    *[_F.TYPE_DOUBLE] * 16,
+]:  # pragma: no cover  (the encoder below is written for this schema)
+    raise RuntimeError("hoexp.recording._tickbatch encodes k int64, t double, in_window bool and 16 doubles")
 
-# Per-row layout of the unmasked record: header, k (tag + 10 varint bytes), then the segments of
-# t, in_window and fields 4..19 (tag + value), each written if present.
-_DOUBLE_FIELDS = [2, *range(4, len(TICK_FIELDS) + 1)]  # field numbers of the doubles, in order
-_SEGMENTS: list[tuple[int, bytes]] = []  # (field number, tag bytes) of t, in_window, 4..19
-for _number in [2, 3, *range(4, len(TICK_FIELDS) + 1)]:
-    _key = (_number << 3) | (0 if _number == 3 else 1)
-    _SEGMENTS.append((_number, bytes([_key]) if _key < 0x80 else bytes([(_key & 0x7F) | 0x80, _key >> 7])))
-_SEG_LEN = np.array([len(tag) + (1 if n == 3 else 8) for n, tag in _SEGMENTS])
-_K_AT = _HEADER  # tag of k; its varint follows
-_SEG_AT = _K_AT + 11
-_WIDTH = _SEG_AT + int(_SEG_LEN.sum())
+# One tick's Message record with every field present, column by column (W bytes); the bytes of
+# fields left out (proto3 defaults) are masked away. Offsets into the record:
+_HEADER = 31  # opcode 1, record length 8 @1, channel 2 @9, sequence 4 @11, log time 8 @15, publish time 8 @23
+_K = 31  # 0x08, then the varint of k (up to 10 bytes)
+_T = 42  # 0x11, then t (8 bytes)
+_W = 51  # 0x18 0x01
+_A = 53  # fields 4..15: 12 x (one-byte tag, 8 bytes)
+_B = _A + 12 * 9  # fields 16..19: 4 x (two-byte tag, 8 bytes)
+_WIDTH = _B + 4 * 10
 MAX_RECORD = _WIDTH
 """Largest Message record of one tick, bytes (every field present, a ten-byte k)."""
 
 _TEMPLATE = np.zeros(_WIDTH, np.uint8)
-_TEMPLATE[0] = _OPCODE_MESSAGE
-_TEMPLATE[_K_AT] = 0x08
-_VALUE_COLS: list[np.ndarray] = []  # columns of each double's 8 bytes
-_at = _SEG_AT
-for (_number, _tag), _length in zip(_SEGMENTS, _SEG_LEN):
-    _TEMPLATE[_at : _at + len(_tag)] = list(_tag)
-    if _number == 3:
-        _TEMPLATE[_at + 1] = 0x01
-    else:
-        _VALUE_COLS.append(np.arange(_at + len(_tag), _at + len(_tag) + 8))
-    _at += int(_length)
-_VALUE_COLS_FLAT = np.concatenate(_VALUE_COLS)  # (17 * 8,)
-_W_SEG = 1  # index of in_window among the segments
-_VARINT_STEPS = (np.uint64(1) << (7 * np.arange(1, 10, dtype=np.uint64))).astype(np.uint64)
-_SHIFTS = (7 * np.arange(10)).astype(np.uint64)
+_TEMPLATE[[0, _K, _T, _W, _W + 1]] = [0x05, 0x08, (2 << 3) | 1, 3 << 3, 0x01]
+_TEMPLATE[_A:_B:9] = [(number << 3) | 1 for number in range(4, 16)]
+_TEMPLATE[_B::10] = [((number << 3) | 1) & 0x7F | 0x80 for number in range(16, 20)]
+_TEMPLATE[_B + 1 :: 10] = [((number << 3) | 1) >> 7 for number in range(16, 20)]
+_VARINT_STEPS = np.uint64(1) << (7 * np.arange(1, 10, dtype=np.uint64))  # k < these: 1, 2, .. 9 bytes
+_SHIFTS = 7 * np.arange(10, dtype=np.uint64)
+_GROUP = np.arange(10)
 
 
-def encode_records(rows: np.ndarray, channel_id: int, first_sequence: int) -> tuple[bytes, np.ndarray, np.ndarray]:
+def _view(array: np.ndarray, offset: int, shape: tuple, strides: tuple, dtype=None) -> np.ndarray:
+    """A strided view into the first ``array`` (C-contiguous) or buffer, never a copy."""
+    dtype = array.dtype if dtype is None and isinstance(array, np.ndarray) else dtype
+    return np.ndarray(shape, dtype, buffer=array, offset=offset, strides=strides)
+
+
+def encode_records(buffer, n: int, channel_id: int, first_sequence: int) -> tuple[bytes, np.ndarray, np.ndarray]:
     """Encode buffered ticks as consecutive MCAP ``Message`` records.
 
     Parameters
     ----------
-    rows : numpy.ndarray
-        Structured rows of :data:`ROW` (log time ns, then the tick values), N >= 1.
+    buffer : bytearray
+        At least ``n`` rows of :data:`ROW` (log time ns, then the tick values), n >= 1.
+    n : int
+        Rows to encode.
     channel_id : int
         MCAP channel id of ``/tick``.
     first_sequence : int
@@ -84,49 +89,49 @@ def encode_records(rows: np.ndarray, channel_id: int, first_sequence: int) -> tu
     Returns
     -------
     blob : bytes
-        The N records back to back (opcode, length, channel, sequence, log time, publish time =
-        log time, protobuf data).
+        The n records back to back (opcode, length, channel, sequence, log time, publish time =
+        log time, protobuf data), as ``mcap.records.Message.write`` writes them.
     offsets : numpy.ndarray
         Offset of each record in ``blob``, bytes (int64).
     ends : numpy.ndarray
         Offset just after each record in ``blob``, bytes (int64).
     """
-    n = len(rows)
-    mat = np.empty((n, _WIDTH), np.uint8)
+    size, u8, u64 = ROW.size, np.uint8, np.dtype("<u8")
+    ns = _view(buffer, 0, (n,), (size,), u64)
+    k = _view(buffer, 8, (n,), (size,), u64)  # two's complement: a negative k is a ten-byte varint
+    t_bits = _view(buffer, 16, (n,), (size,), u64)
+    w = _view(buffer, 24, (n,), (size,), u8)
+    v_bits = _view(buffer, 25, (n, 16), (size, 8), u64)
+    mat = np.empty((n, _WIDTH), u8)
     mat[:] = _TEMPLATE
-    mask = np.empty((n, _WIDTH), bool)
-    # k: a varint of the two's complement (ten bytes when negative), left out when 0
-    k = rows["k"].view(np.uint64)
-    n_k = np.where(k == 0, 0, 1 + (k[:, None] >= _VARINT_STEPS).sum(axis=1))
-    groups = ((k[:, None] >> _SHIFTS) & np.uint64(0x7F)).astype(np.uint8)
-    groups[np.arange(10)[None, :] < (n_k - 1)[:, None]] |= 0x80
-    mat[:, _K_AT + 1 : _SEG_AT] = groups
-    mask[:, _K_AT] = n_k > 0
-    mask[:, _K_AT + 1 : _SEG_AT] = np.arange(10)[None, :] < n_k[:, None]
-    # the doubles (t, fields 4..19) and in_window
-    doubles = np.empty((n, _N_DOUBLE), "<f8")
-    doubles[:, 0] = rows["t"]
-    doubles[:, 1:] = rows["v"]
-    mat[:, _VALUE_COLS_FLAT] = doubles.view(np.uint8).reshape(n, _N_DOUBLE * 8)
-    present = np.empty((n, len(_SEGMENTS)), bool)
-    bits_nonzero = doubles.view(np.uint64) != 0
-    present[:, 0] = bits_nonzero[:, 0]
-    present[:, _W_SEG] = rows["w"] != 0
-    present[:, 2:] = bits_nonzero[:, 1:]
-    mask[:, _SEG_AT:] = np.repeat(present, _SEG_LEN, axis=1)
-    data_len = np.where(n_k > 0, 1 + n_k, 0) + present @ _SEG_LEN
-    # the record header
-    mask[:, :_HEADER] = True
-    header = np.empty(n, np.dtype([("len", "<u8"), ("cid", "<u2"), ("seq", "<u4"), ("log", "<u8"), ("pub", "<u8")]))
-    header["len"] = 22 + data_len
-    header["cid"] = channel_id
-    header["seq"] = (np.arange(n, dtype=np.uint64) + np.uint64(first_sequence)) & np.uint64(0xFFFFFFFF)
-    header["log"] = rows["ns"]
-    header["pub"] = rows["ns"]
-    mat[:, 1:_HEADER] = header.view(np.uint8).reshape(n, _HEADER - 1)
+    mask = np.ones((n, _WIDTH), bool)
+    # k: left out when 0
+    n_k = np.where(k == 0, 0, np.searchsorted(_VARINT_STEPS, k, side="right") + 1)
+    groups = ((k[:, None] >> _SHIFTS) & np.uint64(0x7F)).astype(u8)
+    groups |= ((n_k - 1)[:, None] > _GROUP).view(u8) << 7  # continuation bits
+    mat[:, _K + 1 : _T] = groups
+    mask[:, _K] = n_k > 0
+    mask[:, _K + 1 : _T] = n_k[:, None] > _GROUP
+    # the doubles and in_window: the raw bytes, left out when all their bits are 0 (so -0.0 and NaN stay)
+    mat[:, _T + 1 : _W] = _view(buffer, 16, (n, 8), (size, 1), u8)
+    _view(mat, _A + 1, (n, 12, 8), (_WIDTH, 9, 1))[:] = _view(buffer, 25, (n, 12, 8), (size, 8, 1), u8)
+    _view(mat, _B + 2, (n, 4, 8), (_WIDTH, 10, 1))[:] = _view(buffer, 25 + 96, (n, 4, 8), (size, 8, 1), u8)
+    v_present = v_bits != 0
+    mask[:, _T:_W] = (t_bits != 0)[:, None]
+    mask[:, _W:_A] = (w != 0)[:, None]
+    _view(mask, _A, (n, 12, 9), (_WIDTH, 9, 1))[:] = v_present[:, :12, None]
+    _view(mask, _B, (n, 4, 10), (_WIDTH, 10, 1))[:] = v_present[:, 12:, None]
+    # the record header (all present)
+    length = np.count_nonzero(mask, axis=1)
+    _view(mat, 1, (n,), (_WIDTH,), u64)[:] = length - 9
+    _view(mat, 9, (n,), (_WIDTH,), np.dtype("<u2"))[:] = channel_id
+    seq = (np.arange(first_sequence, first_sequence + n, dtype=np.uint64)) & np.uint64(0xFFFFFFFF)
+    _view(mat, 11, (n,), (_WIDTH,), np.dtype("<u4"))[:] = seq
+    _view(mat, 15, (n,), (_WIDTH,), u64)[:] = ns
+    _view(mat, 23, (n,), (_WIDTH,), u64)[:] = ns
     blob = mat[mask].tobytes()
-    ends = np.cumsum(_HEADER + data_len)
-    return blob, ends - (_HEADER + data_len), ends
+    ends = np.cumsum(length)
+    return blob, ends - length, ends
 
 
 def bulk_capable(writer) -> bool:
@@ -173,13 +178,27 @@ def append_records(writer, channel_id: int, blob: bytes, offsets: np.ndarray, en
             builder.message_start_time = min(builder.message_start_time, first)
         builder.message_end_time = max(builder.message_end_time, last)
         index = builder.message_indices.get(channel_id)
-        if not index:
-            index = builder.message_indices[channel_id] = MessageIndex(channel_id=channel_id, records=[])
+        if type(index) is not _PackedIndex:  # new in this chunk, or made by add_message: same place in the dict
+            records = index.records if index else []
+            index = builder.message_indices[channel_id] = _PackedIndex(channel_id=channel_id, records=records)
         index.records.extend(zip(part, (offsets[start:stop] + base).tolist()))
         builder.num_messages += stop - start
         builder.record_writer._buffer.write(blob[int(offsets[start]) : int(ends[stop - 1])])
         writer._Writer__maybe_finalize_chunk()
         start = stop
+
+
+class _PackedIndex(MessageIndex):
+    """A chunk's MessageIndex record written with one ``struct.pack`` (the same bytes as
+    ``MessageIndex.write``, which packs each (log time, offset) pair separately)."""
+
+    def write(self, stream) -> None:
+        records = self.records
+        stream.start_record(Opcode.MESSAGE_INDEX)
+        stream.write2(self.channel_id)
+        stream.write4(len(records) * 16)
+        stream.write(struct.pack(f"<{2 * len(records)}Q", *chain.from_iterable(records)))
+        stream.finish_record()
 
 
 class TickBatch:
@@ -226,12 +245,12 @@ class TickBatch:
         n, self.n = self.n, 0
         if n == 0:
             return
-        rows = np.frombuffer(self.buffer, _ROW_DTYPE, count=n)
         if n < self.small or not self.bulk:
             _add_each(self.writer, self.channel_id, self.buffer, n, self.first_sequence)
             return
-        blob, offsets, ends = encode_records(rows, self.channel_id, self.first_sequence)
-        append_records(self.writer, self.channel_id, blob, offsets, ends, rows["ns"])
+        blob, offsets, ends = encode_records(self.buffer, n, self.channel_id, self.first_sequence)
+        log_times = _view(self.buffer, 0, (n,), (ROW.size,), np.dtype("<u8"))
+        append_records(self.writer, self.channel_id, blob, offsets, ends, log_times)
 
 
 def _add_each(writer, channel_id: int, buffer: bytearray, n: int, first_sequence: int) -> None:

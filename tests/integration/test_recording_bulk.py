@@ -22,7 +22,7 @@ from mcap.records import Message
 import hoexp.recording._tickbatch as _tickbatch
 import hoexp.recording.writer as writer_module
 from hoexp.recording import RunWriter, read_run
-from hoexp.recording._tickbatch import _ROW_DTYPE, ROW
+from hoexp.recording._tickbatch import ROW
 from hoexp.recording._tickbatch import encode_records as encode
 from hoexp.recording.schema import TickSampleMsg
 from hoexp.recording.threaded import ThreadedWriter
@@ -113,7 +113,7 @@ def test_file_equals_the_per_message_path_byte_for_byte(
     tmp_path, monkeypatch, flush_interval_s, compression, chunk_size, threaded
 ):
     batches = []  # the sizes of the batches encoded at once (smaller ones go one add_message each)
-    monkeypatch.setattr(_tickbatch, "encode_records", lambda rows, *a: batches.append(len(rows)) or encode(rows, *a))
+    monkeypatch.setattr(_tickbatch, "encode_records", lambda buf, n, *a: batches.append(n) or encode(buf, n, *a))
     ticks = samples(11_000 if flush_interval_s > 1e3 else 2_345)
     kwargs = dict(flush_interval_s=flush_interval_s, compression=compression, chunk_size=chunk_size, threaded=threaded)
     new_sizes = record(RunWriter, tmp_path / "new.mcap", ticks, **kwargs)
@@ -187,7 +187,7 @@ def test_encoded_records_equal_protobuf_and_mcap_records(rows, channel_id, first
         data = TickSampleMsg(**dict(zip(TICK_FIELDS, (k, t, in_window, *rest)))).SerializeToString()
         Message(channel_id, ns, data, ns, (first + i) & 0xFFFFFFFF).write(reference)
     expected = reference.end()
-    blob, offsets, ends = encode(np.frombuffer(buffer, _ROW_DTYPE, len(rows)), channel_id, first)
+    blob, offsets, ends = encode(buffer, len(rows), channel_id, first)
     assert blob == expected
     assert offsets[0] == 0 and ends[-1] == len(blob) and np.array_equal(offsets[1:], ends[:-1])
 
