@@ -247,13 +247,13 @@ class RunWriter:
         except struct.error as err:  # k not an int64, log time out of range, not 19 values
             raise ValueError(f"cannot record tick {sample!r}: {err}") from None
         batch.n = n + 1
+        if n + 1 >= self._room:  # the buffer is full, or this tick may fill the chunk (1 MiB):
+            self._drain()  # a failed write of it raises here, the tick not counted (as before, in add_message)
         self.ticks_written += 1
         self.last_t = t
         if t >= self._next_flush_t:
             self._flush_now()
             self._next_flush_t = t + self.flush_interval_s
-        elif n + 1 >= self._room:  # the buffer is full, or the chunk (1 MiB) may be
-            self._drain()
 
     def _drain(self) -> None:
         """Encode the buffered ticks into the open chunk (before any other message, flush or the

@@ -8,6 +8,7 @@ message indexes, statistics, summary), and equal on disk after every single call
 
 from __future__ import annotations
 
+import errno
 import math
 import struct
 
@@ -21,6 +22,7 @@ from mcap.records import Message
 
 import hoexp.recording._tickbatch as _tickbatch
 import hoexp.recording.writer as writer_module
+from hoexp.errors import RecordingError
 from hoexp.recording import RunWriter, read_run
 from hoexp.recording._tickbatch import ROW
 from hoexp.recording._tickbatch import encode_records as encode
@@ -203,3 +205,63 @@ def test_values_the_schema_cannot_hold_are_refused_at_the_tick(tmp_path):
         assert rec.ticks_written == 2
     run = read_run(tmp_path / "bad.mcap")
     assert run.n_ticks == 2 and list(run.signals["k"]) == [0, 1]
+
+
+class FullDisk:
+    """The recording's file on a disk that takes ``limit`` bytes: a write beyond raises ENOSPC."""
+
+    def __init__(self, fh, limit: int):
+        self.fh, self.limit, self.taken = fh, limit, 0
+
+    def write(self, data) -> int:
+        if self.taken + len(data) > self.limit:
+            raise OSError(errno.ENOSPC, "No space left on device")
+        self.taken += len(data)
+        return self.fh.write(data)
+
+    def __getattr__(self, name):
+        return getattr(self.fh, name)
+
+
+def run_on_full_disk(cls, folder, ticks, chunk_size):
+    """A run as execute_run drives it: ticks until the writer fails, then fault, run_end, close."""
+    rec = cls(folder / "run.mcap", INFO, tick_rate_hz=100.0)
+    if chunk_size is not None:
+        rec._writer._Writer__chunk_size = chunk_size
+        if hasattr(rec, "_ticks"):
+            rec._room = rec._ticks.room()
+    rec.write_event(0.0, "run_start")
+    raised_at = None
+    for i, sample in enumerate(ticks):
+        try:
+            rec.write_tick(sample)
+        except RecordingError:
+            raised_at = i
+            break
+        if i % 250 == 17:
+            rec.write_event(sample.t, "note", i=i)
+    rec.write_event(ticks[-1].t, "fault", level="ERROR", reason="disk")
+    rec.write_event(ticks[-1].t, "run_end", status="invalid")
+    rec.close()
+    failure = str(rec.failure).replace(str(folder), "FOLDER")
+    return raised_at, rec.ticks_written, rec.ticks_kept, failure, rec.salvage, (folder / "run.mcap").read_bytes()
+
+
+@pytest.mark.parametrize("chunk_size", [None, 3000])
+@pytest.mark.parametrize("fraction", [0.2, 0.55, 0.9, 0.9995])
+def test_a_full_disk_leaves_what_the_per_message_path_left(tmp_path, monkeypatch, chunk_size, fraction):
+    ticks = samples(2_345)
+    folder = tmp_path / "disk"  # the same path for all (the failure's text names it)
+    folder.mkdir()
+    assert run_on_full_disk(ReferenceWriter, folder, ticks, chunk_size)[3] == "None"
+    limit = int((folder / "run.mcap").stat().st_size * fraction)
+    (folder / "run.mcap").unlink()
+    opened = RunWriter._open_exclusive
+    monkeypatch.setattr(RunWriter, "_open_exclusive", lambda self: FullDisk(opened(self), limit))
+    old = run_on_full_disk(ReferenceWriter, folder, ticks, chunk_size)
+    (folder / "run.mcap").unlink()
+    new = run_on_full_disk(RunWriter, folder, ticks, chunk_size)
+    assert new[:5] == old[:5] and new[5] == old[5]
+    assert old[3] != "None" and (old[0] is not None or fraction > 0.99)  # the disk filled (the last: at the end)
+    run = read_run(folder / "run.mcap")
+    assert run.n_ticks == new[2] and [e["kind"] for e in run.events][-2:] == ["fault", "run_end"]
