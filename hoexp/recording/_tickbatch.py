@@ -229,15 +229,17 @@ class TickBatch:
         self.first_sequence = 0
         """Sequence number (run tick count) of the first buffered tick."""
         self.bulk = bulk_capable(writer)
+        self.room = capacity
+        """Ticks that may be buffered before the next drain (see :meth:`refresh`)."""
+        self.refresh()
 
-    def room(self) -> int:
-        """Ticks that may be buffered before the next drain: the buffer's size, and few enough that
-        the open chunk cannot pass the writer's ``chunk_size`` before a drain (a full chunk is
-        written when it fills, as with one ``add_message`` per tick)."""
-        if not self.bulk:
-            return self.capacity
-        builder = self.writer._Writer__chunk_builder
-        return max(1, min(self.capacity, (self.writer._Writer__chunk_size - builder.count) // MAX_RECORD + 1))
+    def refresh(self) -> None:
+        """Set :attr:`room` after the writer's open chunk changed: the buffer's size, and few enough
+        ticks that the chunk cannot pass the writer's ``chunk_size`` before a drain (so a full chunk is
+        written at the tick that fills it, as with one ``add_message`` per tick)."""
+        if self.bulk:
+            left = self.writer._Writer__chunk_size - self.writer._Writer__chunk_builder.count
+            self.room = max(1, min(self.capacity, left // MAX_RECORD + 1))
 
     def drain(self) -> None:
         """Write every buffered tick to the writer's chunk (an ``OSError`` of a chunk write
@@ -245,12 +247,15 @@ class TickBatch:
         n, self.n = self.n, 0
         if n == 0:
             return
-        if n < self.small or not self.bulk:
-            _add_each(self.writer, self.channel_id, self.buffer, n, self.first_sequence)
-            return
-        blob, offsets, ends = encode_records(self.buffer, n, self.channel_id, self.first_sequence)
-        log_times = _view(self.buffer, 0, (n,), (ROW.size,), np.dtype("<u8"))
-        append_records(self.writer, self.channel_id, blob, offsets, ends, log_times)
+        try:
+            if n < self.small or not self.bulk:
+                _add_each(self.writer, self.channel_id, self.buffer, n, self.first_sequence)
+                return
+            blob, offsets, ends = encode_records(self.buffer, n, self.channel_id, self.first_sequence)
+            log_times = _view(self.buffer, 0, (n,), (ROW.size,), np.dtype("<u8"))
+            append_records(self.writer, self.channel_id, blob, offsets, ends, log_times)
+        finally:
+            self.refresh()
 
 
 def _add_each(writer, channel_id: int, buffer: bytearray, n: int, first_sequence: int) -> None:

@@ -16,9 +16,9 @@ plus a metadata record ``hoexp.run`` holding the info dict with all values as st
 Every message's log time is ``start_time_ns + round(t * 1e9)``, ``start_time_ns`` being the wall
 clock (Unix epoch, ns) when the writer opened the file.
 
-Crash safety: messages collect in an in-memory chunk (ticks first packed in a buffer and encoded
-all at once, :mod:`hoexp.recording._tickbatch`, before anything else is written or flushed); whenever the run time has advanced by
-``flush_interval_s`` since the last flush (and after every event of level WARNING or above), the
+Crash safety: messages collect in an in-memory chunk (ticks are buffered and encoded into it all at
+once, :mod:`hoexp.recording._tickbatch`, before any other message, flush or footer); whenever the
+run time has advanced by ``flush_interval_s`` since the last flush (and after every event of level WARNING or above), the
 chunk is closed, compressed and handed to the operating system. A process killed with SIGKILL
 therefore loses at most the last ``flush_interval_s`` of run time; the rest can be read with
 :func:`hoexp.recording.read_run` (recovery mode) or rebuilt by :func:`hoexp.recording.recover`.
@@ -203,7 +203,6 @@ class RunWriter:
         self._event_cid = w.register_channel("/run/events", "protobuf", log_schema)
         self._frame_cid = w.register_channel("/display/frame", "protobuf", frame_schema)
         self._ticks = TickBatch(w, self._tick_cid)
-        self._room = self._ticks.room()
         self.frames_written = 0
         meta = {str(key): metadata_str(value) for key, value in info.items()}
         meta.update(
@@ -247,8 +246,8 @@ class RunWriter:
         except struct.error as err:  # k not an int64, log time out of range, not 19 values
             raise ValueError(f"cannot record tick {sample!r}: {err}") from None
         batch.n = n + 1
-        if n + 1 >= self._room:  # the buffer is full, or this tick may fill the chunk (1 MiB):
-            self._drain()  # a failed write of it raises here, the tick not counted (as before, in add_message)
+        if n + 1 >= batch.room:  # the buffer is full, or this tick may fill the chunk (1 MiB):
+            self._drain()  # a failed write of it raises here, the tick not counted (as in add_message)
         self.ticks_written += 1
         self.last_t = t
         if t >= self._next_flush_t:
@@ -256,14 +255,16 @@ class RunWriter:
             self._next_flush_t = t + self.flush_interval_s
 
     def _drain(self) -> None:
-        """Encode the buffered ticks into the open chunk (before any other message, flush or the
-        footer, so the file's order is the order of the calls)."""
         try:  # a full chunk is written to the file here
             self._ticks.drain()
         except OSError as err:
             raise self._failed(err) from None
-        finally:
-            self._room = self._ticks.room()
+
+    def _add_other(self, channel_id: int, ns: int, data: bytes, sequence: int) -> None:
+        """Add a message that is not a tick, after the ticks before it (OSError on a failed write)."""
+        self._ticks.drain()
+        self._add(channel_id, ns, data, ns, sequence)
+        self._ticks.refresh()
 
     def write_frame(self, frame: Mapping[str, Any]) -> None:
         """Append one session-display frame report (the :data:`~hoexp.recording.schema.DISPLAY_FRAME_FIELDS`
@@ -274,12 +275,10 @@ class RunWriter:
             raise RecordingFault(f"recording {self.path} is closed; cannot write a display frame")
         ns = int(frame["flip_ns"])
         data = DisplayFrameMsg(**frame).SerializeToString()
-        self._drain()
         try:
-            self._add(self._frame_cid, ns, data, ns, self.frames_written & 0xFFFFFFFF)
+            self._add_other(self._frame_cid, ns, data, self.frames_written & 0xFFFFFFFF)
         except OSError as err:
             raise self._failed(err) from None
-        self._room = self._ticks.room()
         self.frames_written += 1
 
     def write_event(self, t_s: float, kind: str, *, level: str = "INFO", **details: Any) -> None:
@@ -332,12 +331,10 @@ class RunWriter:
         if self.failure is not None:
             return
         try:
-            self._ticks.drain()
-            self._add(message.channel_id, ns, message.data, ns, message.sequence)
+            self._add_other(message.channel_id, ns, message.data, message.sequence)
         except OSError as err:
             self._failed(err)  # the event is kept in _since_flush; close() seals the file with it
             return
-        self._room = self._ticks.room()
         if level_number >= LEVELS["WARNING"] or kind == "run_end":
             try:
                 self._flush_now()
@@ -366,7 +363,7 @@ class RunWriter:
         except OSError as err:
             raise self._failed(err) from None
         finally:
-            self._room = self._ticks.room()
+            self._ticks.refresh()
         self.flushes += 1
         self._good_bytes = self._file.tell()
         self.ticks_kept = self.ticks_written

@@ -80,7 +80,7 @@ def record(cls, path, ticks, *, flush_interval_s=1.0, compression="lz4", chunk_s
     if chunk_size is not None:
         rec._writer._Writer__chunk_size = chunk_size
         if hasattr(rec, "_ticks"):
-            rec._room = rec._ticks.room()
+            rec._ticks.refresh()
     out = ThreadedWriter(rec) if threaded else rec
     sizes = []
     out.write_event(0.0, "run_start", planned_ticks=len(ticks))
@@ -229,7 +229,7 @@ def run_on_full_disk(cls, folder, ticks, chunk_size):
     if chunk_size is not None:
         rec._writer._Writer__chunk_size = chunk_size
         if hasattr(rec, "_ticks"):
-            rec._room = rec._ticks.room()
+            rec._ticks.refresh()
     rec.write_event(0.0, "run_start")
     raised_at = None
     for i, sample in enumerate(ticks):
