@@ -218,7 +218,7 @@ class TickBatch:
         drains at every display frame).
     """
 
-    def __init__(self, writer, channel_id: int, capacity: int = 1024, small: int = 8) -> None:
+    def __init__(self, writer, channel_id: int, capacity: int = 1024, small: int = 14) -> None:
         self.writer = writer
         self.channel_id = channel_id
         self.capacity = capacity

@@ -9,6 +9,7 @@ message indexes, statistics, summary), and equal on disk after every single call
 from __future__ import annotations
 
 import errno
+import io
 import math
 import struct
 
@@ -19,12 +20,13 @@ from hypothesis import strategies as st
 from mcap.data_stream import RecordBuilder
 from mcap.reader import NonSeekingReader, SeekingReader
 from mcap.records import Message
+from mcap.writer import CompressionType, Writer
 
 import hoexp.recording._tickbatch as _tickbatch
 import hoexp.recording.writer as writer_module
 from hoexp.errors import RecordingError
 from hoexp.recording import RunWriter, read_run
-from hoexp.recording._tickbatch import ROW
+from hoexp.recording._tickbatch import ROW, append_records
 from hoexp.recording._tickbatch import encode_records as encode
 from hoexp.recording.schema import TickSampleMsg
 from hoexp.recording.threaded import ThreadedWriter
@@ -107,7 +109,7 @@ def record(cls, path, ticks, *, flush_interval_s=1.0, compression="lz4", chunk_s
         (1.0, "lz4", None, False),  # the experiment's settings
         (0.37, "zstd", None, False),
         (1e9, "none", None, False),  # no periodic flush: one 1 MiB chunk written while ticks come in
-        (1e9, "lz4", 3000, False),  # many chunks split inside one batch of ticks
+        (1e9, "lz4", 6000, False),  # a chunk every ~35 ticks
         (2.0, "lz4", 20_000, True),  # the real-time loop's writer thread
     ],
 )
@@ -194,6 +196,35 @@ def test_encoded_records_equal_protobuf_and_mcap_records(rows, channel_id, first
     assert offsets[0] == 0 and ends[-1] == len(blob) and np.array_equal(offsets[1:], ends[:-1])
 
 
+@pytest.mark.parametrize("chunk_size", [600, 5000, 1024 * 1024])
+def test_records_appended_at_once_split_chunks_where_add_message_does(chunk_size):
+    """append_records on its own: one batch longer than many chunks, after other messages."""
+    ticks = samples(1_000)
+    buffer = bytearray(ROW.size * len(ticks))
+    for i, sample in enumerate(ticks):
+        ROW.pack_into(buffer, i * ROW.size, START_NS + i * 10**7, *sample)
+    outputs = []
+    for bulk in (True, False):
+        out = io.BytesIO()
+        writer = Writer(out, chunk_size=chunk_size, compression=CompressionType.NONE)
+        writer.start()
+        schema = writer.register_schema("hoexp.TickSample", "protobuf", b"")
+        events, ticks_cid = (writer.register_channel(topic, "protobuf", schema) for topic in ("/e", "/tick"))
+        writer.add_message(events, START_NS + 5, b"event", START_NS + 5, 0)
+        if bulk:
+            blob, offsets, ends = encode(buffer, len(ticks), ticks_cid, 7)
+            log_times = np.array([START_NS + i * 10**7 for i in range(len(ticks))], np.uint64)
+            append_records(writer, ticks_cid, blob, offsets, ends, log_times)
+        else:
+            for i, sample in enumerate(ticks):
+                data = TickSampleMsg(**dict(zip(TICK_FIELDS, sample))).SerializeToString()
+                writer.add_message(ticks_cid, START_NS + i * 10**7, data, START_NS + i * 10**7, 7 + i)
+        writer.add_message(events, START_NS + 3, b"late", START_NS + 3, 1)
+        writer.finish()
+        outputs.append(out.getvalue())
+    assert outputs[0] == outputs[1]
+
+
 def test_values_the_schema_cannot_hold_are_refused_at_the_tick(tmp_path):
     with RunWriter(tmp_path / "bad.mcap", INFO, tick_rate_hz=100.0) as rec:
         good = samples(3)
@@ -247,7 +278,7 @@ def run_on_full_disk(cls, folder, ticks, chunk_size):
     return raised_at, rec.ticks_written, rec.ticks_kept, failure, rec.salvage, (folder / "run.mcap").read_bytes()
 
 
-@pytest.mark.parametrize("chunk_size", [None, 3000])
+@pytest.mark.parametrize("chunk_size", [None, 6000])
 @pytest.mark.parametrize("fraction", [0.2, 0.55, 0.9, 0.9995])
 def test_a_full_disk_leaves_what_the_per_message_path_left(tmp_path, monkeypatch, chunk_size, fraction):
     ticks = samples(2_345)
