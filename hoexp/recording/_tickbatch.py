@@ -19,7 +19,6 @@ it equals its default: ``k == 0``, ``in_window`` false, a double whose bits are 
 from __future__ import annotations
 
 import struct
-from itertools import chain
 
 import numpy as np
 from google.protobuf import descriptor_pb2
@@ -63,6 +62,7 @@ _TEMPLATE[_B + 1 :: 10] = [((number << 3) | 1) >> 7 for number in range(16, 20)]
 _VARINT_STEPS = np.uint64(1) << (7 * np.arange(1, 10, dtype=np.uint64))  # k < these: 1, 2, .. 9 bytes
 _SHIFTS = 7 * np.arange(10, dtype=np.uint64)
 _GROUP = np.arange(10)
+_PAIR = struct.Struct("<QQ")
 
 
 def _view(array: np.ndarray, offset: int, shape: tuple, strides: tuple, dtype=None) -> np.ndarray:
@@ -157,14 +157,13 @@ def append_records(writer, channel_id: int, blob: bytes, offsets: np.ndarray, en
     stats = writer._Writer__statistics
     chunk_size = writer._Writer__chunk_size
     builder = writer._Writer__chunk_builder
-    times = log_times.tolist()
-    start, n = 0, len(times)
+    start, n = 0, len(log_times)
     while start < n:
         base = builder.count - int(offsets[start])  # chunk offset of blob offset 0
         over = np.flatnonzero(ends[start:] + base > chunk_size)
         stop = start + int(over[0]) + 1 if len(over) else n
-        part = times[start:stop]
-        first, last = min(part), max(part)
+        part = log_times[start:stop]
+        first, last = int(part.min()), int(part.max())
         if stats.message_count == 0:
             stats.message_start_time = first
         else:
@@ -181,7 +180,10 @@ def append_records(writer, channel_id: int, blob: bytes, offsets: np.ndarray, en
         if type(index) is not _PackedIndex:  # new in this chunk, or made by add_message: same place in the dict
             records = index.records if index else []
             index = builder.message_indices[channel_id] = _PackedIndex(channel_id=channel_id, records=records)
-        index.records.extend(zip(part, (offsets[start:stop] + base).tolist()))
+        pairs = np.empty((stop - start, 2), "<u8")
+        pairs[:, 0] = part
+        pairs[:, 1] = offsets[start:stop] + base
+        index.records.append(pairs)
         builder.num_messages += stop - start
         builder.record_writer._buffer.write(blob[int(offsets[start]) : int(ends[stop - 1])])
         writer._Writer__maybe_finalize_chunk()
@@ -189,15 +191,23 @@ def append_records(writer, channel_id: int, blob: bytes, offsets: np.ndarray, en
 
 
 class _PackedIndex(MessageIndex):
-    """A chunk's MessageIndex record written with one ``struct.pack`` (the same bytes as
-    ``MessageIndex.write``, which packs each (log time, offset) pair separately)."""
+    """A chunk's MessageIndex whose ``records`` hold (log time, offset) pairs, as ``add_message``
+    appends them, and blocks of pairs (``<u8`` arrays of shape (m, 2)) appended at once; written
+    as the same bytes as ``MessageIndex.write`` (all pairs in order)."""
 
     def write(self, stream) -> None:
-        records = self.records
+        parts, count = [], 0
+        for item in self.records:
+            if type(item) is tuple:
+                parts.append(_PAIR.pack(*item))
+                count += 1
+            else:
+                parts.append(item.tobytes())
+                count += len(item)
         stream.start_record(Opcode.MESSAGE_INDEX)
         stream.write2(self.channel_id)
-        stream.write4(len(records) * 16)
-        stream.write(struct.pack(f"<{2 * len(records)}Q", *chain.from_iterable(records)))
+        stream.write4(count * 16)
+        stream.write(b"".join(parts))
         stream.finish_record()
 
 
