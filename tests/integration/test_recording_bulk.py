@@ -76,13 +76,15 @@ def samples(n: int, seed: int = 0) -> list[TickSample]:
     return out
 
 
-def record(cls, path, ticks, *, flush_interval_s=1.0, compression="lz4", chunk_size=None, threaded=False):
+def record(cls, path, ticks, *, flush_interval_s=1.0, compression="lz4", chunk_size=None, threaded=False, bulk=True):
     """Record ``ticks`` with events and display frames between them; return the file's size after each call."""
     rec = cls(path, INFO, tick_rate_hz=100.0, flush_interval_s=flush_interval_s, compression=compression)
     if chunk_size is not None:
         rec._writer._Writer__chunk_size = chunk_size
         if hasattr(rec, "_ticks"):
             rec._ticks.refresh()
+    if not bulk:  # as if the mcap writer's chunk state had changed: every tick through add_message
+        rec._ticks.bulk = False
     out = ThreadedWriter(rec) if threaded else rec
     sizes = []
     out.write_event(0.0, "run_start", planned_ticks=len(ticks))
@@ -151,6 +153,13 @@ def test_file_equals_the_per_message_path_byte_for_byte(
     run = read_run(tmp_path / "new.mcap")
     assert run.complete and run.n_ticks == len(ticks)
     assert np.array_equal(run.signals["k"], np.arange(len(ticks)))
+
+
+def test_without_the_bulk_path_every_tick_goes_through_add_message(tmp_path):
+    ticks = samples(1_234)
+    record(RunWriter, tmp_path / "new.mcap", ticks, bulk=False)
+    record(ReferenceWriter, tmp_path / "old.mcap", ticks)
+    assert (tmp_path / "new.mcap").read_bytes() == (tmp_path / "old.mcap").read_bytes()
 
 
 def test_a_killed_writer_left_what_the_per_message_path_left(tmp_path):
