@@ -218,7 +218,7 @@ class RunWriter:
 
     # -- writing ---------------------------------------------------------------------------
     def write_tick(self, sample: TickSample) -> None:
-        """Append one tick to the ``/tick`` channel.
+        """Append one tick to the ``/tick`` channel (buffered; encoded with the ticks around it).
 
         Parameters
         ----------
@@ -230,6 +230,9 @@ class RunWriter:
         ------
         RecordingError
             If the writer is closed or the disk write fails.
+        ValueError, TypeError, OverflowError
+            If a value does not fit its field (``k`` not an int64, ``t`` not finite); nothing is
+            recorded for the tick.
         """
         if self.failure is not None:
             raise self.failure
