@@ -30,6 +30,7 @@ import numpy as np
 from scipy.signal import tf2ss
 
 from hoexp.plan import PilotParameters, Remnant
+from hoexp.sim.kernels import pilot_step
 from hoexp.sim.lti import DiscreteLTI, FractionalDelay, c2d
 
 
@@ -127,27 +128,58 @@ class SimulatedPilot:
         self._rngs = [np.random.default_rng(s) for s in seeds]
         self._noise = np.empty((0, self.batch))
         self._noise_i = 0
+        self._noise_n = 0
         for block in (self.delay_e, self.error_response, self.delay_x, self.output_response, self.remnant_filter):
             if block is not None:
                 block.reset()
+        # The kernel's view of the blocks: delay heads and whole ticks, and whether H_px is there.
+        self._heads = np.array(
+            [0, self.delay_e.whole, 0, self.delay_x.whole, int(self.has_output_response)], dtype=np.int64
+        )
+        self._fracs = np.array([self.delay_e.frac, self.delay_x.frac], float)
+        out = self.output_response if self.has_output_response else self.error_response  # unused without H_px
+        self._blocks = (
+            self.delay_e.buffer,
+            self.delay_x.buffer,
+            self.error_response._xu,
+            self.error_response._m,
+            out._xu,
+            out._m,
+            self.remnant_filter._xu,
+            self.remnant_filter._m,
+        )
         self.last_remnant = np.zeros(self.batch)
 
-    def _white(self) -> np.ndarray:
-        if self._noise_i >= len(self._noise):
+    def _white(self) -> int:
+        """The row of this tick's white noise in ``self._noise`` (drawn 4096 ticks at a time)."""
+        if self._noise_i >= self._noise_n:
             self._noise = np.stack([rng.standard_normal(4096) for rng in self._rngs], axis=1)
+            self._noise_n = len(self._noise)
             self._noise_i = 0
-        w = self._noise[self._noise_i]
-        self._noise_i += 1
-        return w
+        j = self._noise_i
+        self._noise_i = j + 1
+        return j
+
+    def control(self, e, x_p_rate, scale: float = 1.0) -> np.ndarray:
+        """(u[k] + n[k]) / `scale` (deg, shape (batch,)) from the perceived error e (deg) and output
+        rate (deg/s), float arrays of shape (batch,).
+
+        One compiled call (:func:`hoexp.sim.kernels.pilot_step`); :meth:`step` is ``control`` with
+        scale 1, and a stick source passes the stick gain.
+        """
+        j = self._white()
+        out = np.empty((2, self.batch))
+        be, bx, xe, me, xo, mo, xr, mr = self._blocks
+        pilot_step(
+            e, x_p_rate, self._noise, j, self.k_n, scale, self._heads, self._fracs, be, bx, xe, me, xo, mo, xr, mr, out
+        )
+        stick, self.last_remnant = out
+        return stick
 
     def step(self, perceived: Perception) -> np.ndarray:
         """Control output u[k] (deg, shape (batch,)) from what is perceived at tick k."""
-        u = self.error_response.step(self.delay_e.step(perceived.e))[:, 0]
-        if self.has_output_response:
-            u = u - self.output_response.step(self.delay_x.step(perceived.x_p_rate))[:, 0]
-        n = self.remnant_filter.step(self._white())[:, 0]
-        self.last_remnant = n
-        return u + n
+        b = self.batch
+        return self.control(np.asarray(perceived.e, float).reshape(b), np.asarray(perceived.x_p_rate, float).reshape(b))
 
 
 def for_condition(plan, condition: str, *, k_n=0.0, batch: int = 1, seed=0, subject=None) -> SimulatedPilot:

@@ -21,6 +21,7 @@ import numpy as np
 
 from hoexp.plan import Condition, Plan
 from hoexp.sim import forcing
+from hoexp.sim.kernels import C_FROZEN, C_NONFINITE, ROW_SETPOINT, WORLD_ROWS, world_step
 from hoexp.sim.signals import TickSample
 from hoexp.sim.vehicle import ControlledElement, Washout
 
@@ -70,10 +71,17 @@ class TrackingLoop:
         self._f_t = forcing.target(plan).sample(ticks)
         self._f_d = forcing.disturbance(plan).sample(ticks)
         self._f_d_input = forcing.disturbance_input(plan).sample(ticks)
+        # The kernel's copy, with one padding tick (the observation after the last tick reads it).
+        self._tables = np.zeros((3, self.n_ticks + 2))
+        self._tables[:, :-1] = self._f_t, self._f_d, self._f_d_input
+        self._scalars = [(k * self.dt_s, self.window[0] <= k < self.window[1]) for k in range(self.n_ticks + 1)]
+        self._forcing = list(zip(self._f_t.tolist(), self._f_d.tolist(), self._f_d_input.tolist()))
         self.element = ControlledElement(plan.controlled_element.gain_kc, self.dt_s, batch)
         motion = self.condition.motion
         self.washout = Washout(motion.k_mf, motion.omega_mf_rad_s, self.dt_s, batch)
         self._stick = plan.stick
+        s = plan.stick
+        self._par = np.array([s.dead_zone_deg, s.limit_deg, s.gain, self.element.gain_kc], float)
         self.reset()
 
     def reset(self) -> Observation:
@@ -81,44 +89,55 @@ class TrackingLoop:
         self.k = 0
         self.element.reset()
         self.washout.reset()
-        self.platform_state = np.zeros((self.batch, 3))
-        self.setpoint = np.zeros((self.batch, 3))
+        b = self.batch
+        self.platform_state = np.zeros((b, 3))
+        self._reported = None
+        self.setpoint = np.zeros((b, 3))
         """Motion setpoint of the last tick (yaw, rate, acc after the washout), shape (batch, 3)."""
-        self.nonfinite_stick_ticks = 0
-        self._last_stick = np.full(self.batch, np.nan)
-        self._same_stick = np.zeros(self.batch, dtype=np.int64)
-        self.longest_frozen_stick_ticks = 0
-        """Longest run of ticks with an exactly repeated stick value (a frozen input device)."""
+        self._count = np.zeros(2, dtype=np.int64)
+        self._last_stick = np.full(b, np.nan)
+        self._same_stick = np.zeros(b, dtype=np.int64)
+        self._next = np.zeros((3, b))  # e, x, x_dot of the next observation
+        self._next[0] = self._f_t[0] - self.element.state[:, 0]
         return self.observe()
+
+    @property
+    def nonfinite_stick_ticks(self) -> int:
+        """Stick values that were not finite (replaced by 0), counted over the batch."""
+        return int(self._count[C_NONFINITE])
+
+    @property
+    def longest_frozen_stick_ticks(self) -> int:
+        """Longest run of ticks with an exactly repeated stick value (a frozen input device)."""
+        return int(self._count[C_FROZEN])
 
     @property
     def done(self) -> bool:
         return self.k >= self.n_ticks
 
     def observe(self) -> Observation:
-        state = self.element.state
-        x = state[:, 0].copy()
-        f_t = self._f_t[self.k]
-        return Observation(
-            self.k, self.k * self.dt_s, f_t - x, f_t, x, state[:, 1].copy(), self.platform_state, self.condition
-        )
+        """What can be perceived at tick k (the state after the last :meth:`step` or :meth:`reset`)."""
+        k = self.k
+        e, x, x_dot = self._next
+        return Observation(k, k * self.dt_s, e, self._forcing[k][0], x, x_dot, self.platform_state, self.condition)
 
     def report_platform(self, state) -> None:
-        """Hand in the platform state the next observation will show (yaw, rate, acc)."""
-        self.platform_state = np.array(state, float).reshape(self.batch, 3)  # a copy: observations keep theirs
+        """Hand in the platform state the next observation will show (yaw, rate, acc).
+
+        The loop keeps a copy (observations keep theirs); handing in the array reported last
+        again is a no-op (a port's reported state is a new array whenever it changes).
+        """
+        if state is not self._reported:
+            self._reported = state
+            self.platform_state = np.array(state, float).reshape(self.batch, 3)
 
     def stick_to_u(self, stick_deg) -> tuple[np.ndarray, np.ndarray]:
-        """Dead zone and deflection limit of the stick, then u = gain * stick."""
+        """Dead zone and deflection limit of the stick, then u = gain * stick (no state changes).
+
+        :meth:`step` does the same in its kernel (and counts frozen and non-finite values).
+        """
         stick = np.asarray(stick_deg, float).reshape(self.batch)
-        same = stick == self._last_stick
-        self._same_stick = np.where(same, self._same_stick + 1, 0)
-        if same.any():
-            self.longest_frozen_stick_ticks = max(self.longest_frozen_stick_ticks, int(self._same_stick.max()))
-        self._last_stick = stick
-        if not np.isfinite(stick.sum()):  # a broken input must never reach the dynamics
-            bad = ~np.isfinite(stick)
-            self.nonfinite_stick_ticks += int(bad.sum())
-            stick = np.where(bad, 0.0, stick)
+        stick = np.where(np.isfinite(stick), stick, 0.0)
         s = self._stick
         if s.dead_zone_deg > 0:
             stick = np.sign(stick) * np.maximum(np.abs(stick) - s.dead_zone_deg, 0.0)
@@ -130,40 +149,54 @@ class TrackingLoop:
         """Advance one tick with the stick deflection of tick k (deg, shape (batch,)).
 
         Returns the tick's values as a :class:`TickSample`: per-run fields are arrays of
-        shape (batch,), fields common to the batch (k, t, in_window, f_t, f_d, f_d_input)
-        are scalars; the timing fields are zero (the clock fills them).
+        shape (batch,) (rows of one array made for this tick, never changed later), fields
+        common to the batch (k, t, in_window, f_t, f_d, f_d_input) are scalars; the timing
+        fields are zero (the clock fills them).
         """
         k = self.k
-        stick, u = self.stick_to_u(stick_deg)
-        d_in = self._f_d_input[k]
-        v = u + d_in
-        state = self.element.state
-        x, x_dot = state[:, 0].copy(), state[:, 1].copy()
-        setpoint = self.washout.step(self.element.gain_kc * v)
-        self.setpoint = setpoint
-        self.element.step(v)
-        f_t = self._f_t[k]
-        p = self.platform_state
-        sample = TickSample(
+        if k > self.n_ticks:
+            raise IndexError(f"tick {k} is past the run's last tick {self.n_ticks}")
+        stick = np.asarray(stick_deg, float).reshape(self.batch)
+        out = np.empty((WORLD_ROWS, self.batch))
+        world_step(
             k,
-            k * self.dt_s,
-            self.window[0] <= k < self.window[1],
+            stick,
+            self._par,
+            self._tables,
+            self._count,
+            self._last_stick,
+            self._same_stick,
+            self.washout._xu,
+            self.washout._m,
+            self.element._xu,
+            self.element._m,
+            self.platform_state,
+            out,
+        )
+        e, x, x_dot, stick, u, sp_yaw, sp_rate, sp_acc, p_yaw, p_rate, p_acc, *nxt = out
+        self.setpoint = out[ROW_SETPOINT : ROW_SETPOINT + 3].T
+        self._next = nxt
+        self.k = k + 1
+        t, in_window = self._scalars[k]
+        f_t, f_d, d_in = self._forcing[k]
+        return TickSample(
+            k,
+            t,
+            in_window,
             f_t,
-            self._f_d[k],
+            f_d,
             d_in,
-            f_t - x,
+            e,
             x,
             x_dot,
             stick,
             u,
-            setpoint[:, 0],
-            setpoint[:, 1],
-            setpoint[:, 2],
-            p[:, 0],
-            p[:, 1],
-            p[:, 2],
+            sp_yaw,
+            sp_rate,
+            sp_acc,
+            p_yaw,
+            p_rate,
+            p_acc,
             0.0,
             0.0,
         )
-        self.k = k + 1
-        return sample
