@@ -39,7 +39,11 @@ class PlatformPort(Protocol):
         """Take the setpoint of tick k; return the newest reported state (for tick k+1)."""
 
     def latest_state(self) -> np.ndarray:
-        """The newest reported state, handed to the tick at the start of each tick."""
+        """The newest reported state, handed to the tick at the start of each tick.
+
+        A new state is a new array (a reported array is never changed in place): the loop
+        copies a state once and skips the array it was handed last.
+        """
 
     @property
     def last_sent(self) -> np.ndarray:
@@ -167,26 +171,27 @@ def run_ticks(
 
 def _ticks(loop, source, platform: PlatformPort, clock, sink, n, stop=None) -> int:
     perf = time.perf_counter
+    make = TickSample._make
+    wait, act, step, observe, report = clock.wait, source.act, loop.step, loop.observe, loop.report_platform
+    latest, platform_step = platform.latest_state, platform.step
     for k in range(n):
-        lateness = clock.wait(k)
+        lateness = wait(k)
         t0 = perf()
         if stop is not None:
             stop.tick = k
-        if stop is not None and stop.what is not None:  # one look per tick
-            if stop.k is None:
-                stop.k = k
-                platform.stop()
-            if platform.stopped:
-                stop.ramp_end_k = k
-                return k
-        loop.report_platform(platform.latest_state())  # a link's newest state, arrived between ticks
-        obs = loop.observe()
-        stick = source.act(obs)
-        sample = loop.step(stick)
-        loop.report_platform(platform.step(loop.setpoint))
+            if stop.what is not None:  # one look per tick
+                if stop.k is None:
+                    stop.k = k
+                    platform.stop()
+                if platform.stopped:
+                    stop.ramp_end_k = k
+                    return k
+        report(latest())  # a link's newest state, arrived between ticks (the same array: nothing to do)
+        sample = step(act(observe()))
+        setpoint = loop.setpoint
+        report(platform_step(setpoint))
         sent = platform.last_sent
-        if sent is not loop.setpoint:  # a link may send something else (a ramp to neutral): record what was sent
+        if sent is not setpoint:  # a link may send something else (a ramp to neutral): record what was sent
             sample = sample._replace(setpoint_yaw=sent[:, 0], setpoint_rate=sent[:, 1], setpoint_acc=sent[:, 2])
-        compute = perf() - t0
-        sink(sample._replace(tick_lateness=lateness, tick_compute=compute))
+        sink(make(sample[:-2] + (lateness, perf() - t0)))
     return n

@@ -197,3 +197,34 @@ def pilot_step(
     heads[0] = (heads[0] + 1) % buf_e.shape[0]
     if has_out:
         heads[2] = (heads[2] + 1) % buf_x.shape[0]
+
+
+@numba.njit(cache=True)
+def delay_rows(buf, heads, frac, value, out):  # pragma: no cover - compiled
+    """:meth:`hoexp.sim.lti.FractionalDelay.step` of a (batch, m) signal: the platform's delay.
+
+    Parameters
+    ----------
+    buf : ndarray (length, batch, m)
+        Delay buffer.
+    heads : ndarray (2,) int64
+        Head (updated) and whole ticks of the delay.
+    frac : float
+        Fractional part of the delay, ticks.
+    value : ndarray (batch, m)
+        This tick's sample.
+    out : ndarray (batch, m)
+        The delayed sample.
+    """
+    length = buf.shape[0]
+    head, whole = heads[0], heads[1]
+    i0 = (head - whole) % length
+    i1 = (i0 - 1) % length
+    for i in range(value.shape[0]):
+        for j in range(value.shape[1]):
+            buf[head, i, j] = value[i, j]
+            v = buf[i0, i, j]
+            if frac != 0.0:
+                v = (1.0 - frac) * v + frac * buf[i1, i, j]
+            out[i, j] = v
+    heads[0] = (head + 1) % length

@@ -19,6 +19,7 @@ import math
 import numpy as np
 
 from hoexp.plan import Platform
+from hoexp.sim.kernels import delay_rows
 from hoexp.sim.lti import DiscreteLTI, FractionalDelay, zoh_exact
 
 RAMP_S = 1.0
@@ -171,6 +172,7 @@ class PlatformModel:
 
     def reset(self, monitor: bool = True) -> None:  # noqa: ARG002  (nothing to monitor in-process)
         self._delay.reset()
+        self._heads = np.array([0, self._delay.whole], dtype=np.int64)  # the kernel's head of the delay
         self.dynamics.reset()
         self._state = np.zeros((self.batch, 3))
         self.last_sent = self._state
@@ -202,7 +204,11 @@ class PlatformModel:
         if self._ramp is not None:
             setpoint = self._ramp.next()
         self.last_sent = setpoint
-        delayed = self._delay.step(setpoint)
+        shape = (self.batch, 3)
+        if type(setpoint) is not np.ndarray or setpoint.shape != shape or setpoint.dtype != np.float64:
+            setpoint = np.broadcast_to(np.asarray(setpoint, np.float64), shape)
+        delayed = np.empty(shape)
+        delay_rows(self._delay.buffer, self._heads, self._delay.frac, setpoint, delayed)
         self._state = delayed if self._pure_delay else self.dynamics.apply(delayed)
         return self._state
 
