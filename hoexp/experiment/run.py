@@ -125,6 +125,9 @@ class RunResult:
     """The run's quality verdict (:func:`hoexp.experiment.quality.judge`), as in its ``run_end`` event."""
 
 
+_NDARRAY = np.ndarray
+
+
 class _RecordingSink:
     """Turns the batch-of-one samples into scalars, writes them, accumulates e^2 in the window."""
 
@@ -144,8 +147,7 @@ class _RecordingSink:
         self.ticks = 0
 
     def __call__(self, sample: TickSample) -> None:
-        ndarray = np.ndarray
-        s = TickSample._make([v.item(0) if type(v) is ndarray else v for v in sample])
+        s = TickSample._make([v if type(v) is not _NDARRAY else v.item(0) for v in sample])
         self.writer.write_tick(s)
         self.ticks += 1
         if s.tick_lateness > self.period_s:  # the tick started after its successor's deadline
