@@ -2,11 +2,13 @@
 
 Run on one core:
 
-    taskset -c 0 .venv/bin/python benchmarks/bench_session.py [--plan roggenkamper2016_yaw] [--subject 3]
+    taskset -c 1 .venv/bin/python benchmarks/bench_session.py [--plan roggenkamper2016_yaw] [--subject 3] [--repeat 3]
 
 Reports the simulated run time (all ticks of all runs), the wall time of the session (imports
 and the one-off numba compilation excluded, remnant-gain computation included), their ratio,
-and the per-tick cost with and without recording.
+and the per-tick cost with and without recording. The tick alone (no recording, the first
+condition of the subject's order) is timed `--repeat` times and reported as min / median: the
+machine is shared, so the minimum is the figure to compare.
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--plan", default="roggenkamper2016_yaw")
     ap.add_argument("--subject", default="3")
+    ap.add_argument("--repeat", type=int, default=3, help="runs of the tick alone (min and median reported)")
     args = ap.parse_args()
 
     from hoexp.experiment.headless import headless_session
@@ -39,9 +42,12 @@ def main() -> None:
     src = ModelPilotSource(plan, c, k_n=1.0)
     plat = PlatformModel(plan.platform, plan.timing.dt_s)
     run_ticks(loop, src, plat, FastClock(), lambda s: None, n_ticks=100)  # compile once
-    t0 = time.perf_counter()
-    run_ticks(loop, src, plat, FastClock(), lambda s: None)
-    tick_us = (time.perf_counter() - t0) / loop.n_ticks * 1e6
+    tick_us = []
+    for _ in range(max(1, args.repeat)):
+        t0 = time.perf_counter()
+        run_ticks(loop, src, plat, FastClock(), lambda s: None)
+        tick_us.append((time.perf_counter() - t0) / loop.n_ticks * 1e6)
+    tick_us.sort()
 
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
@@ -52,7 +58,10 @@ def main() -> None:
     simulated = ticks * plan.timing.dt_s
     print(f"plan {plan.name}, subject {args.subject}: {runs} runs, {ticks} ticks = {simulated:.1f} s simulated")
     print(f"session wall time {wall:.2f} s -> {simulated / wall:.0f}x real time")
-    print(f"per tick: {tick_us:.1f} us without recording, {wall / ticks * 1e6:.1f} us with recording")
+    print(
+        f"per tick ({c}): {tick_us[0]:.1f} us without recording (min of {len(tick_us)}, median "
+        f"{tick_us[len(tick_us) // 2]:.1f}), {wall / ticks * 1e6:.1f} us with recording (session)"
+    )
 
 
 if __name__ == "__main__":
