@@ -26,8 +26,9 @@ from hoexp.errors import HoexpError, RecordingError, RecordingFault
 from hoexp.experiment.quality import BELOW, verdict_of
 from hoexp.experiment.run import RunResult, parse_run_id, run_id
 from hoexp.plan import Plan, Training
-from hoexp.recording import read_run, recover
+from hoexp.recording import recover
 from hoexp.recording.paths import run_folder
+from hoexp.recording.status import read_status
 
 
 def journal(session_dir: Path, event: str, **details) -> None:
@@ -90,11 +91,11 @@ _STATUS_CACHE: dict[tuple, tuple] = {}
 
 
 def _file_status(path: Path):
-    """(run, run_end event) of a recording, cached by path, size and mtime."""
+    """(recovered, complete, run id, run_end event) of a recording, cached by path, size and mtime."""
     st = path.stat()
     key = (str(path), st.st_size, st.st_mtime_ns)
     if key not in _STATUS_CACHE:
-        run = read_run(path)
+        run = read_status(path)  # the ticks are not needed: read_run's fields without them
         end = run.end_event
         _STATUS_CACHE[key] = (run.recovered, run.complete, run.metadata.get("run_id", path.stem), end)
     return _STATUS_CACHE[key]

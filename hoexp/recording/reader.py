@@ -38,8 +38,27 @@ __all__ = ["Run", "expand_paths", "iter_runs", "read_run"]
 _LEVEL_NAMES = {number: name for name, number in LEVELS.items()}
 
 
+class RunEnd:
+    """What a run's events say about its end (for :class:`Run` and :class:`~hoexp.recording.status.RunStatus`)."""
+
+    events: list[dict[str, Any]]
+
+    @property
+    def end_event(self) -> dict[str, Any] | None:
+        """The last ``run_end`` event (status, reason, ticks, RMS e, ...), or None for a run cut short."""
+        return next((e for e in reversed(self.events) if e.get("kind") == "run_end"), None)
+
+    @property
+    def quality(self) -> str:
+        """The run's quality verdict from its ``run_end``: ``ok``, ``below quality``, or ``not judged``
+        (a recording older than the verdict, or a run cut short)."""
+        quality = (self.end_event or {}).get("quality")
+        verdict = quality.get("verdict") if isinstance(quality, dict) else None
+        return verdict if verdict in ("ok", "below quality") else "not judged"
+
+
 @dataclass
-class Run:
+class Run(RunEnd):
     """One recorded run.
 
     Attributes
@@ -85,26 +104,20 @@ class Run:
         """Number of ticks read."""
         return len(self.signals["k"])
 
-    @property
-    def end_event(self) -> dict[str, Any] | None:
-        """The last ``run_end`` event (status, reason, ticks, RMS e, ...), or None for a run cut short."""
-        return next((e for e in reversed(self.events) if e.get("kind") == "run_end"), None)
-
-    @property
-    def quality(self) -> str:
-        """The run's quality verdict from its ``run_end``: ``ok``, ``below quality``, or ``not judged``
-        (a recording older than the verdict, or a run cut short)."""
-        quality = (self.end_event or {}).get("quality")
-        verdict = quality.get("verdict") if isinstance(quality, dict) else None
-        return verdict if verdict in ("ok", "below quality") else "not judged"
-
     def window(self) -> dict[str, np.ndarray]:
         """Return the signals restricted to the measurement window (``in_window`` True)."""
         mask = self.signals["in_window"]
         return {name: values[mask] for name, values in self.signals.items()}
 
 
-def _decode_ticks(scan: Scan, tick_channel: Channel, notes: list[str]) -> dict[str, np.ndarray]:
+def tick_class(scan: Scan, tick_channel: Channel, notes: list[str]):
+    """The message class of the ``/tick`` channel, checked; notes the tick fields its schema lacks.
+
+    Raises
+    ------
+    RecordingError
+        If the channel is not protobuf-encoded ``hoexp.TickSample`` with ``k``, ``t`` and ``in_window``.
+    """
     schema = scan.schemas.get(tick_channel.schema_id)
     if schema is None or schema.encoding != "protobuf" or tick_channel.message_encoding != "protobuf":
         raise RecordingError(f"recording {scan.path}: the /tick channel is not protobuf-encoded")
@@ -118,6 +131,13 @@ def _decode_ticks(scan: Scan, tick_channel: Channel, notes: list[str]) -> dict[s
             raise RecordingError(f"recording {scan.path}: the /tick schema has no field {name!r}")
     if missing:
         notes.append(f"fields missing from the file's schema (filled with NaN): {missing}")
+    return cls
+
+
+def _decode_ticks(scan: Scan, tick_channel: Channel, notes: list[str]) -> dict[str, np.ndarray]:
+    cls = tick_class(scan, tick_channel, notes)
+    names = [f.name for f in cls.DESCRIPTOR.fields]
+    missing = [name for name in TICK_FIELDS if name not in names]
     parse, get = cls.FromString, attrgetter(*names)
     cid = tick_channel.id
     try:
@@ -141,7 +161,7 @@ def _decode_ticks(scan: Scan, tick_channel: Channel, notes: list[str]) -> dict[s
     return ordered
 
 
-def _decode_run_info(scan: Scan) -> tuple[dict[str, Any], int | None]:
+def decode_run_info(scan: Scan) -> tuple[dict[str, Any], int | None]:
     channel = scan.channel("/run/info")
     schema = scan.schemas.get(channel.schema_id) if channel else None
     if channel is not None and schema is not None and schema.name == RUN_INFO_SCHEMA:
@@ -186,7 +206,7 @@ def _decode_frames(scan: Scan) -> dict[str, np.ndarray]:
     return frames
 
 
-def _decode_events(scan: Scan, start_ns: int) -> list[dict[str, Any]]:
+def decode_events(scan: Scan, start_ns: int) -> list[dict[str, Any]]:
     channel = scan.channel("/run/events")
     schema = scan.schemas.get(channel.schema_id) if channel else None
     if channel is None or schema is None or schema.name != LOG_SCHEMA:
@@ -235,9 +255,13 @@ def read_run(path: str | os.PathLike[str]) -> Run:
         If the file is missing, empty, not MCAP, cut inside its header, has no ``/tick`` channel
         or holds undecodable ticks. The message names the file and the problem.
     """
-    scan = scan_file(path)
+    return decoded(scan_file(path), _decode)
+
+
+def decoded(scan: Scan, decode):
+    """``decode(scan)``, with anything but a RecordingError turned into one that names the file."""
     try:
-        return _decode(scan)
+        return decode(scan)
     except RecordingError:
         raise
     except Exception as err:  # noqa: BLE001 - a foreign or damaged schema/message; never a traceback
@@ -246,21 +270,27 @@ def read_run(path: str | os.PathLike[str]) -> Run:
         ) from None
 
 
-def _decode(scan: Scan) -> Run:
-    notes = [] if scan.footer else [f"recovery mode: {scan.problem}"]
+def tick_channel_of(scan: Scan) -> Channel:
+    """The ``/tick`` channel; RecordingError if the file has none."""
     tick_channel = scan.channel("/tick")
     if tick_channel is None:
         hint = "" if scan.footer else f"; {scan.problem} before any chunk was complete"
         raise RecordingError(f"recording {scan.path} has no /tick channel{hint}")
+    return tick_channel
+
+
+def _decode(scan: Scan) -> Run:
+    notes = [] if scan.footer else [f"recovery mode: {scan.problem}"]
+    tick_channel = tick_channel_of(scan)
     signals = _decode_ticks(scan, tick_channel, notes)
-    metadata, info_time = _decode_run_info(scan)
+    metadata, info_time = decode_run_info(scan)
     tick_rate = tick_channel.metadata.get("tick_rate_hz")
     start_ns = info_time
     if start_ns is None and scan.messages:
         first_tick = next((m for m in scan.messages if m.channel_id == tick_channel.id), None)
         if first_tick is not None:
             start_ns = first_tick.log_time - round(float(signals["t"][0]) * 1e9)
-    events = _decode_events(scan, start_ns or 0)
+    events = decode_events(scan, start_ns or 0)
     has_end = any(event["kind"] == "run_end" for event in events)
     return Run(
         path=scan.path,

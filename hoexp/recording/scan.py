@@ -6,7 +6,8 @@ Tools that seek (Foxglove, the seeking ``mcap`` reader) refuse it.
 :func:`scan_file` reads any MCAP file front to back as a record stream (this is how
 :func:`hoexp.recording.read_run` reads every file). It checks each chunk's declared size against
 :class:`ScanLimits` and its CRC before using any of its messages, and stops at the first record
-that does not parse, keeping everything before it.
+that does not parse, keeping everything before it. Message index records are skipped unparsed
+(:class:`_Records`): the scan never uses them, and they cost more than the messages to parse.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from __future__ import annotations
 import os
 import struct
 import zlib
+from collections.abc import Collection
 from dataclasses import dataclass, field
 from io import BytesIO
 from pathlib import Path
@@ -21,7 +23,9 @@ from pathlib import Path
 import lz4.frame
 import zstandard
 from mcap.data_stream import ReadDataStream
-from mcap.records import Channel, Chunk, Footer, Header, Message, Metadata, Schema
+from mcap.exceptions import EndOfFile
+from mcap.opcode import Opcode
+from mcap.records import Channel, Chunk, Footer, Header, Message, MessageIndex, Metadata, Schema
 from mcap.stream_reader import StreamReader
 from mcap.writer import MCAP0_MAGIC
 
@@ -49,7 +53,12 @@ class Scan:
     metadata : list of Metadata
         Metadata records in file order.
     messages : list of Message
-        Every message of every complete chunk (and outside chunks), in file order.
+        Every message of every complete chunk (and outside chunks), in file order, except those
+        on channels whose topic the scan was asked to drop.
+    dropped : dict of int to int
+        Per channel id, how many messages were dropped (not kept in `messages`).
+    first_dropped : dict of int to Message
+        Per channel id, the first dropped message in file order.
     footer : bool
         True if the stream ended with a footer record and the closing magic.
     good_bytes : int
@@ -66,6 +75,8 @@ class Scan:
     channels: dict[int, Channel] = field(default_factory=dict)
     metadata: list[Metadata] = field(default_factory=list)
     messages: list[Message] = field(default_factory=list)
+    dropped: dict[int, int] = field(default_factory=dict)
+    first_dropped: dict[int, Message] = field(default_factory=dict)
     footer: bool = False
     good_bytes: int = 0
     size: int = 0
@@ -121,8 +132,13 @@ def _inflate(chunk: Chunk, limit: int) -> bytes:
     raise ValueError(f"unsupported chunk compression {chunk.compression!r}")
 
 
-def _chunk_records(chunk: Chunk, scan: Scan, limits: ScanLimits, budget_left: int) -> list[Message]:
-    """Check a chunk's size and CRC, register its schemas/channels and return its messages."""
+def _chunk_records(
+    chunk: Chunk, scan: Scan, limits: ScanLimits, budget_left: int, drop: _Drop | None = None
+) -> list[Message]:
+    """Check a chunk's size and CRC, register its schemas/channels and return its messages.
+
+    With `drop`, messages on its channels are counted into ``scan.dropped`` instead (and the first
+    one of each channel kept in ``scan.first_dropped``); nothing of a chunk that fails is kept."""
     limit = min(limits.max_chunk_bytes, budget_left)
     if chunk.uncompressed_size > limit:
         which = (
@@ -146,6 +162,9 @@ def _chunk_records(chunk: Chunk, scan: Scan, limits: ScanLimits, budget_left: in
     channels: list[Channel] = []
     messages: list[Message] = []
     unpack_head = _MSG_HEAD.unpack_from
+    dropped: dict[int, int] = {}
+    first: dict[int, Message] = {}
+    drop_ids = drop.ids.copy() if drop else set()
     while pos < end:
         opcode = data[pos]
         (length,) = struct.unpack_from("<Q", data, pos + 1)
@@ -155,19 +174,77 @@ def _chunk_records(chunk: Chunk, scan: Scan, limits: ScanLimits, budget_left: in
             raise ValueError("record runs past the end of its chunk")
         if opcode == 0x05:  # message
             cid, seq, log_time, pub_time = unpack_head(data, body)
-            messages.append(Message(cid, log_time, bytes(view[body + 22 : pos]), pub_time, seq))
+            if cid in drop_ids:
+                count = dropped.get(cid, 0)
+                dropped[cid] = count + 1
+                if count or cid in scan.first_dropped:
+                    continue
+                first[cid] = Message(cid, log_time, bytes(view[body + 22 : pos]), pub_time, seq)
+            else:
+                messages.append(Message(cid, log_time, bytes(view[body + 22 : pos]), pub_time, seq))
         elif opcode == 0x03:  # schema and channel records: parsed by the mcap library
             schemas.append(Schema.read(ReadDataStream(BytesIO(data[body:pos]))))
         elif opcode == 0x04:
             channels.append(Channel.read(ReadDataStream(BytesIO(data[body:pos]))))
+            if drop:
+                drop.see(channels[-1], drop_ids)
     for schema in schemas:
         scan.schemas[schema.id] = schema
     for channel in channels:
         scan.channels[channel.id] = channel
+    if drop:
+        drop.ids = drop_ids
+        for cid, count in dropped.items():
+            scan.dropped[cid] = scan.dropped.get(cid, 0) + count
+        for cid, message in first.items():
+            scan.first_dropped.setdefault(cid, message)
     return messages
 
 
-def scan_file(path: str | os.PathLike[str], limits: ScanLimits | None = None) -> Scan:
+class _Drop:
+    """The channel ids whose messages a scan counts instead of keeping (by topic)."""
+
+    def __init__(self, topics: Collection[str]):
+        self.topics = frozenset(topics)
+        self.ids: set[int] = set()
+
+    def see(self, channel: Channel, ids: set[int]) -> None:
+        """Note a channel record: its id is dropped from now on if its topic is, else kept."""
+        if channel.topic in self.topics:
+            ids.add(channel.id)
+        else:
+            ids.discard(channel.id)
+
+
+class _Records(StreamReader):
+    """mcap's record stream, with message index records skipped instead of parsed.
+
+    A message index (16 bytes per message, after every chunk) is what mcap's reader parses most
+    slowly, and a scan never uses one. This reads the same bytes mcap 1.6's ``MessageIndex.read``
+    reads (the channel id, the length, then 16 bytes at a time up to that length) and fails where
+    it fails (``EndOfFile`` at the end of the file on an 8-byte boundary, ``struct.error`` inside
+    a value), so a file is read to exactly the same point; the record returned has no entries.
+    """
+
+    def _read_record(self, opcode: int, length: int):
+        if opcode != Opcode.MESSAGE_INDEX:
+            return super()._read_record(opcode, length)
+        stream = self._stream
+        channel_id = stream.read2()
+        entries_bytes = stream.read4()
+        want = -(-entries_bytes // 16) * 16
+        data = stream.read(want)
+        if len(data) < want:
+            tail = len(data) % 8
+            if not tail:
+                raise EndOfFile()
+            struct.unpack("<Q", data[-tail:])  # raises struct.error, as the 8-byte read there would
+        return MessageIndex(channel_id, [])
+
+
+def scan_file(
+    path: str | os.PathLike[str], limits: ScanLimits | None = None, drop_topics: Collection[str] = ()
+) -> Scan:
     """Read every complete record of an MCAP file front to back.
 
     Parameters
@@ -176,6 +253,10 @@ def scan_file(path: str | os.PathLike[str], limits: ScanLimits | None = None) ->
         The MCAP file.
     limits : ScanLimits, optional
         Bounds on decompressed chunk sizes (default :class:`ScanLimits()`).
+    drop_topics : collection of str, optional
+        Topics whose messages are only counted (``Scan.dropped``, ``Scan.first_dropped``), not
+        kept: every record is still read and every chunk still checked, so the scan ends exactly
+        where a full one does.
 
     Returns
     -------
@@ -209,7 +290,7 @@ def scan_file(path: str | os.PathLike[str], limits: ScanLimits | None = None) ->
         if len(start) < len(MAGIC):
             raise RecordingError(f"recording {path} is truncated inside the MCAP magic ({size} bytes)")
         fh.seek(0)
-        records = StreamReader(fh, emit_chunks=True, record_size_limit=size).records
+        records = _Records(fh, emit_chunks=True, record_size_limit=size).records
         try:
             header = next(records)
         except Exception:
@@ -219,16 +300,24 @@ def scan_file(path: str | os.PathLike[str], limits: ScanLimits | None = None) ->
         scan = Scan(path=path, header=header, size=size, good_bytes=fh.tell())
         seen_footer = False
         budget = limits.budget(size)
+        drop = _Drop(drop_topics) if drop_topics else None
         try:
             for record in records:
                 if isinstance(record, Chunk):
-                    scan.messages.extend(_chunk_records(record, scan, limits, budget))
+                    scan.messages.extend(_chunk_records(record, scan, limits, budget, drop))
                     budget -= record.uncompressed_size
                 elif isinstance(record, Message):
-                    scan.messages.append(record)
+                    cid = record.channel_id
+                    if drop and cid in drop.ids:
+                        scan.dropped[cid] = scan.dropped.get(cid, 0) + 1
+                        scan.first_dropped.setdefault(cid, record)
+                    else:
+                        scan.messages.append(record)
                 elif isinstance(record, Schema):
                     scan.schemas.setdefault(record.id, record)
                 elif isinstance(record, Channel):
+                    if drop and record.id not in scan.channels:
+                        drop.see(record, drop.ids)
                     scan.channels.setdefault(record.id, record)
                 elif isinstance(record, Metadata):
                     scan.metadata.append(record)
