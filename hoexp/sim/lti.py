@@ -3,14 +3,18 @@
 Every block here advances by one tick per :meth:`step` call and keeps its state in plain
 arrays of shape ``(batch, ...)``, so one object steps one run or many independent
 realizations at once (Monte Carlo) with the same code.
+
+:func:`tf2ss` and :func:`c2d` are ``scipy.signal.tf2ss`` and ``scipy.signal.cont2discrete`` (zoh,
+foh) operation for operation, so their results are the same to the bit (tests/unit/test_lti_conversion.py
+checks them against scipy.signal), without importing ``scipy.signal`` (about 0.5-0.9 s of every
+command's start-up: it imports ``scipy.stats``).
 """
 
 from __future__ import annotations
 
 import numba
 import numpy as np
-from scipy.linalg import expm
-from scipy.signal import cont2discrete
+from scipy.linalg import block_diag, expm
 
 
 @numba.njit(cache=True)
@@ -54,10 +58,76 @@ def c2d(a, b, c, d, dt_s: float, method: str = "zoh"):
     tuple of ndarray
         Discrete (Ad, Bd, Cd, Dd).
     """
-    ad, bd, cd, dd, _ = cont2discrete(
-        (np.atleast_2d(a), np.atleast_2d(b), np.atleast_2d(c), np.atleast_2d(d)), dt_s, method=method
-    )
-    return ad, bd, cd, dd
+    a, b, c, d = np.atleast_2d(a), np.atleast_2d(b), np.atleast_2d(c), np.atleast_2d(d)
+    n, m = a.shape[0], b.shape[1]
+    if method == "zoh":  # scipy.signal.cont2discrete(method="zoh"), step by step
+        em_upper = np.hstack((a, b))
+        em_lower = np.hstack((np.zeros((m, n)), np.zeros((m, m))))
+        ms = expm(dt_s * np.vstack((em_upper, em_lower)))[:n, :]
+        return ms[:, 0:n], ms[:, n:], c, d
+    if method == "foh":  # scipy.signal.cont2discrete(method="foh"), step by step
+        em_upper = block_diag(np.block([a, b]) * dt_s, np.eye(m))
+        em_lower = np.zeros((m, n + 2 * m))
+        ms = expm(np.block([[em_upper], [em_lower]]))
+        ms11, ms12, ms13 = ms[:n, 0:n], ms[:n, n : n + m], ms[:n, n + m :]
+        return ms11, ms12 - ms13 + ms11 @ ms13, c, d + c @ ms13
+    raise ValueError(f"Unknown transformation method '{method}'")
+
+
+def tf2ss(num, den):
+    """Controller canonical state space of a single-input single-output transfer function.
+
+    ``scipy.signal.tf2ss`` for a one-dimensional numerator, operation for operation (leading
+    numerator coefficients with ``|b| <= 1e-14`` are dropped, as ``scipy.signal.normalize``
+    does, but without its ``BadCoefficients`` warning).
+
+    Parameters
+    ----------
+    num, den : array_like
+        Numerator and denominator coefficients in descending powers of s (``len(num) <= len(den)``).
+
+    Returns
+    -------
+    A, B, C, D : ndarray
+        The state-space matrices (2-D).
+    """
+    den = np.atleast_1d(np.asarray(den))
+    num = np.asarray(num)
+    if den.ndim != 1 or num.ndim != 1:
+        raise ValueError("tf2ss here takes one numerator and one denominator, both one-dimensional")
+    if np.all(den == 0):
+        raise ValueError("Denominator must have at least on nonzero element.")
+    first = 0
+    for value in den:
+        if value != 0.0:
+            break
+        first += 1
+    den = den[first:]
+    num = np.atleast_2d(num)
+    num, den = num / den[0], den / den[0]
+    leading = 0
+    for j in range(num.shape[-1]):
+        if np.all(np.abs(num[:, j]) <= 1e-14):
+            leading += 1
+        else:
+            break
+    if leading:
+        num = num[:, min(leading, num.shape[1] - 1) :]
+    num = np.asarray([num[0, :]], num.dtype)
+    m_len, k_len = num.shape[1], len(den)
+    if m_len > k_len:
+        raise ValueError("Improper transfer function. `num` is longer than `den`.")
+    if m_len == 0 or k_len == 0:  # null system
+        return np.array([], float), np.array([], float), np.array([], float), np.array([], float)
+    num = np.hstack((np.zeros((num.shape[0], k_len - m_len), dtype=num.dtype), num))
+    d = np.atleast_2d(num[:, 0])
+    if k_len == 1:
+        d = d.reshape(num.shape)
+        return np.zeros((1, 1)), np.zeros((1, d.shape[1])), np.zeros((d.shape[0], 1)), d
+    a = np.r_[-np.array([den[1:]]), np.eye(k_len - 2, k_len - 1)]
+    b = np.eye(k_len - 1, 1)
+    c = num[:, 1:] - np.outer(num[:, 0], den[1:])
+    return a, b, c, d.reshape((c.shape[0], b.shape[1]))
 
 
 def zoh_exact(a, b, dt_s: float):

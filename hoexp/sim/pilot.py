@@ -27,11 +27,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.signal import tf2ss
 
 from hoexp.plan import PilotParameters, Remnant
 from hoexp.sim.kernels import pilot_step
-from hoexp.sim.lti import DiscreteLTI, FractionalDelay, c2d
+from hoexp.sim.lti import DiscreteLTI, FractionalDelay, c2d, tf2ss
 
 
 def _lti(num, den, dt_s: float, method: str, batch: int, input_gain=None) -> DiscreteLTI:
