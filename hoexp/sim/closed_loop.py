@@ -23,6 +23,7 @@ import numpy as np
 
 from hoexp.plan import Plan
 from hoexp.sim import forcing
+from hoexp.sim.lti import DiscreteLTI
 from hoexp.sim.pilot import for_condition as pilot_for_condition
 from hoexp.sim.platform import PlatformModel
 from hoexp.sim.vehicle import ControlledElement, Washout
@@ -50,6 +51,24 @@ class LoopResponses:
         return self.h_pe * self.g + self.h_px * self.r
 
 
+_SHARED: dict[tuple, np.ndarray] = {}
+"""Frequency responses of blocks that are the same in every condition of a plan (the controlled
+element, the remnant filter), by the block's matrices, dt and the frequencies; read-only."""
+
+
+def _response(block: DiscreteLTI, w: np.ndarray, dt: float) -> np.ndarray:
+    """``block.frequency_response(w, dt)``, computed once for the same matrices, `dt` and `w`."""
+    key = (*((m.shape, m.tobytes()) for m in (block.ad, block.bd, block.cd, block.dd)), dt, w.tobytes())
+    response = _SHARED.get(key)
+    if response is None:
+        response = block.frequency_response(w, dt)
+        response.setflags(write=False)
+        while len(_SHARED) >= 8:
+            _SHARED.pop(next(iter(_SHARED)))
+        _SHARED[key] = response
+    return response
+
+
 def loop_responses(plan: Plan, condition: str, omega_rad_s) -> LoopResponses:
     """Frequency responses of the blocks the tick steps for `condition`."""
     sp = plan.simulated_pilot
@@ -60,7 +79,7 @@ def loop_responses(plan: Plan, condition: str, omega_rad_s) -> LoopResponses:
     cond = plan.conditions[condition]
     pilot = pilot_for_condition(plan, condition, k_n=1.0)
     element = ControlledElement(plan.controlled_element.gain_kc, dt)
-    g_full = element.frequency_response(w, dt)[:, :, 0]
+    g_full = _response(element, w, dt)[:, :, 0]
     g, g_rate = g_full[:, 0], g_full[:, 1]
     h_pe = pilot.delay_e.frequency_response(w, dt) * pilot.error_response.frequency_response(w, dt)[:, 0, 0]
     h_px = np.zeros_like(h_pe)
@@ -73,7 +92,7 @@ def loop_responses(plan: Plan, condition: str, omega_rad_s) -> LoopResponses:
             r = rate * PlatformModel(plan.platform, dt).observed_rate_response(w, dt)
         elif cond.display == "pursuit":
             r = g_rate
-    h_n = pilot.remnant_filter.frequency_response(w, dt)[:, 0, 0]
+    h_n = _response(pilot.remnant_filter, w, dt)[:, 0, 0]
     return LoopResponses(w, h_pe, h_px, g, r, h_n)
 
 

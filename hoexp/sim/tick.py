@@ -44,6 +44,37 @@ class Observation(NamedTuple):
     condition: Condition
 
 
+_TABLES: dict[tuple, tuple] = {}
+
+
+def _tables(plan: Plan) -> tuple:
+    """f_t, f_d, f_d,input at ticks 0..n (read-only arrays), (t_k, in window) and the forcing values
+    per tick (tuples of floats): what a run tabulates at its start, kept for the plan's timing,
+    forcing and Kc (the few last ones)."""
+    key = (
+        plan.timing.model_dump_json(),
+        plan.forcing.model_dump_json(),
+        float(plan.controlled_element.gain_kc).hex(),
+    )
+    tables = _TABLES.get(key)
+    if tables is None:
+        timing = plan.timing
+        window = (timing.n_run_in, timing.n_run_in + timing.n_window)
+        ticks = np.arange(timing.n_ticks + 1)
+        f_t = forcing.target(plan).sample(ticks)
+        f_d = forcing.disturbance(plan).sample(ticks)
+        f_d_input = forcing.disturbance_input(plan).sample(ticks)
+        for values in (f_t, f_d, f_d_input):
+            values.setflags(write=False)
+        scalars = tuple((k * timing.dt_s, window[0] <= k < window[1]) for k in range(timing.n_ticks + 1))
+        per_tick = tuple(zip(f_t.tolist(), f_d.tolist(), f_d_input.tolist()))
+        tables = (f_t, f_d, f_d_input, scalars, per_tick)
+        while len(_TABLES) >= 4:
+            _TABLES.pop(next(iter(_TABLES)))
+        _TABLES[key] = tables
+    return tables
+
+
 class TrackingLoop:
     """One condition's tracking task for a batch of independent runs.
 
@@ -66,16 +97,12 @@ class TrackingLoop:
         self.dt_s = timing.dt_s
         self.n_ticks = timing.n_ticks
         self.window = (timing.n_run_in, timing.n_run_in + timing.n_window)
-        ticks = np.arange(self.n_ticks + 1)
-        # Forcing functions are known in advance: tabulate them once per run.
-        self._f_t = forcing.target(plan).sample(ticks)
-        self._f_d = forcing.disturbance(plan).sample(ticks)
-        self._f_d_input = forcing.disturbance_input(plan).sample(ticks)
+        # Forcing functions are known in advance: tabulated once per plan (the same in every run).
+        tables = _tables(plan)
+        self._f_t, self._f_d, self._f_d_input, self._scalars, self._forcing = tables
         # The kernel's copy, with one padding tick (the observation after the last tick reads it).
         self._tables = np.zeros((3, self.n_ticks + 2))
         self._tables[:, :-1] = self._f_t, self._f_d, self._f_d_input
-        self._scalars = [(k * self.dt_s, self.window[0] <= k < self.window[1]) for k in range(self.n_ticks + 1)]
-        self._forcing = list(zip(self._f_t.tolist(), self._f_d.tolist(), self._f_d_input.tolist()))
         self.element = ControlledElement(plan.controlled_element.gain_kc, self.dt_s, batch)
         motion = self.condition.motion
         self.washout = Washout(motion.k_mf, motion.omega_mf_rad_s, self.dt_s, batch)
