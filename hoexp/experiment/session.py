@@ -26,9 +26,8 @@ from hoexp.errors import HoexpError, RecordingError, RecordingFault
 from hoexp.experiment.quality import BELOW, verdict_of
 from hoexp.experiment.run import RunResult, parse_run_id, run_id
 from hoexp.plan import Plan, Training
-from hoexp.recording import recover
+from hoexp.recording import read_status, recover
 from hoexp.recording.paths import run_folder
-from hoexp.recording.status import read_status
 
 
 def journal(session_dir: Path, event: str, **details) -> None:
