@@ -26,29 +26,31 @@ for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_
     os.environ.setdefault(_v, "1")
 
 
-def one_core(plan, condition: str, f_n: float, repeats: int) -> dict:
+def one_core(plan, condition: str, f_n: float, repeats: int, batches=(1, 5, 20, 50), timer=time.perf_counter) -> dict:
+    """Simulation per run (s, min of 3 per batch size in `batches`) and identification (s, min and
+    median of `repeats`) of one realization on one core, timed by `timer`; also what ``benchmarks/run.py`` measures."""
     from hoexp.analysis import ArxGrid, identify
     from hoexp.montecarlo import realization_seed, simulate_block
     from hoexp.sim.closed_loop import remnant_gain
 
     k_n = remnant_gain(plan, condition, f_n)
     sim = {}
-    for b in (1, 5, 20, 50):
+    for b in batches:
         seeds = [realization_seed(1, condition, f_n, r) for r in range(b)]
         simulate_block(plan, condition, k_n, seeds[:1])  # load compiled kernels
         times = []
         for _ in range(3):
-            t0 = time.perf_counter()
+            t0 = timer()
             sig = simulate_block(plan, condition, k_n, seeds)
-            times.append(time.perf_counter() - t0)
+            times.append(timer() - t0)
         sim[b] = min(times) / b
     grid = ArxGrid()
     identify(sig.u[0], sig.e[0], sig.x[0], sig.fs_hz, grid=grid)  # compile / load the cache
     ids = []
     for i in range(repeats):
-        t0 = time.perf_counter()
+        t0 = timer()
         identify(sig.u[i % sig.u.shape[0]], sig.e[i % sig.u.shape[0]], sig.x[i % sig.u.shape[0]], sig.fs_hz, grid=grid)
-        ids.append(time.perf_counter() - t0)
+        ids.append(timer() - t0)
     return dict(
         sim_per_run=sim,
         id_min=min(ids),

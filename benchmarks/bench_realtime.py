@@ -45,7 +45,13 @@ def main() -> None:
     args = ap.parse_args()
     if args.no_display:
         args.display = "none"
+    report(measure(args.plan, args.condition, args.seconds, args.display))
 
+
+def measure(plan_path: str, condition: str, seconds: float | None = None, display: str = "inprocess") -> dict:
+    """One real-time run of `condition` through the platform process (the run-in stretched to make
+    it `seconds` long unless None); the figures :func:`report` prints (``late_ms``: each tick's
+    start lateness, ms; ``p99_ms``). Also what ``benchmarks/run.py`` measures."""
     from hoexp.experiment.run import RunSpec, execute_run
     from hoexp.plan import load_plan, parse_plan, plan_sha256
     from hoexp.recording import read_run
@@ -55,11 +61,11 @@ def main() -> None:
     from hoexp.station.realtime import RealTimeClock
     from hoexp.station.transport import open_session
 
-    plan = load_plan(args.plan)
-    text = Path(args.plan).read_text()
-    if abs(plan.timing.run_in_s + plan.timing.measurement_window_s - args.seconds) > 0.5:
+    plan = load_plan(plan_path)
+    text = Path(plan_path).read_text()
+    if seconds is not None and abs(plan.timing.run_in_s + plan.timing.measurement_window_s - seconds) > 0.5:
         data = yaml.safe_load(text)
-        data["timing"]["run_in_s"] = round(max(args.seconds - plan.timing.measurement_window_s, 1.0), 2)
+        data["timing"]["run_in_s"] = round(max(seconds - plan.timing.measurement_window_s, 1.0), 2)
         data["timing"]["fade_in_s"] = min(data["timing"].get("fade_in_s", 0.0), data["timing"]["run_in_s"])
         text = yaml.safe_dump(data)
         plan = parse_plan(text)
@@ -68,78 +74,102 @@ def main() -> None:
         endpoint = f"tcp/127.0.0.1:{s.getsockname()[1]}"
     zs = open_session(endpoint)  # this process is the station's router
     proc = subprocess.Popen(
-        [sys.executable, "-m", "hoexp", "platform", args.plan, "--endpoint", endpoint],
+        [sys.executable, "-m", "hoexp", "platform", plan_path, "--endpoint", endpoint],
         stdout=subprocess.PIPE,
         text=True,
     )
-    proc.stdout.readline()
-    link = PlatformLink(zs, "lab", plan.timing.dt_s)
-    link.require_alive(10)
-    link.round_trips = []
-    on_tick = None
-    render = screen = display_proc = None
-    put_s: list[float] = []
-    if args.display == "session":
-        from hoexp.station.display_link import SessionDisplay
+    link = render = screen = display_proc = None
+    try:  # the platform (and display) processes end with the benchmark, also when it fails
+        proc.stdout.readline()
+        link = PlatformLink(zs, "lab", plan.timing.dt_s)
+        link.require_alive(10)
+        link.round_trips = []
+        on_tick = None
+        put_s: list[float] = []
+        if display == "session":
+            from hoexp.station.display_link import SessionDisplay
 
-        display_proc = subprocess.Popen(
-            [sys.executable, "-m", "hoexp", "display", args.plan, "--windowed", "--endpoint", endpoint],
-            stdout=subprocess.PIPE,
-            stderr=subprocess.STDOUT,
-            text=True,
-        )
-        while "display ready" not in (display_proc.stdout.readline() or "display ready"):
-            pass
-        screen = SessionDisplay(zs, "lab")
-        screen.require_alive(20)
-        look = dict(display=plan.conditions[args.condition].display, full_scale_deg=plan.display.full_scale_deg)
-        screen.show("tracking", **look)
-        perf = time.perf_counter
+            display_proc = subprocess.Popen(
+                [sys.executable, "-m", "hoexp", "display", plan_path, "--windowed", "--endpoint", endpoint],
+                stdout=subprocess.PIPE,
+                stderr=subprocess.STDOUT,
+                text=True,
+            )
+            while "display ready" not in (display_proc.stdout.readline() or "display ready"):
+                pass
+            screen = SessionDisplay(zs, "lab")
+            screen.require_alive(20)
+            look = dict(display=plan.conditions[condition].display, full_scale_deg=plan.display.full_scale_deg)
+            screen.show("tracking", **look)
+            perf = time.perf_counter
 
-        def on_tick(s):
-            t = perf()
-            screen.put_values(s)
-            put_s.append(perf() - t)
+            def on_tick(s):
+                t = perf()
+                screen.put_values(s)
+                put_s.append(perf() - t)
 
-    if args.display == "inprocess":
-        from hoexp.station.pfd import PrimaryFlightDisplay
-        from hoexp.station.pfd_render import RenderLoop
+        if display == "inprocess":
+            from hoexp.station.pfd import PrimaryFlightDisplay
+            from hoexp.station.pfd_render import RenderLoop
 
-        render = RenderLoop(PrimaryFlightDisplay.for_condition(plan, args.condition)).start()
-        on_tick = lambda s: render.update(s.e, s.f_t, s.x)  # noqa: E731
-    source = ModelPilotSource(plan, args.condition, k_n=remnant_gain(plan, args.condition, 0.15))
-    spec = RunSpec(plan, text, plan_sha256(args.plan), "bench", args.condition, "measurement", 1, clock="realtime")
-    with tempfile.TemporaryDirectory() as tmp:
-        path = Path(tmp) / "bench.mcap"
-        r0, t0 = resource.getrusage(resource.RUSAGE_SELF), time.perf_counter()
-        hooks = {} if screen is None else dict(on_start=screen.attach)
-        clock = RealTimeClock(plan.timing.tick_rate_hz)
-        result = execute_run(spec, path, source, link, clock=clock, on_tick=on_tick, **hooks)
-        figures = screen.detach() if screen is not None else None
-        r1, t1 = resource.getrusage(resource.RUSAGE_SELF), time.perf_counter()
-        run = read_run(path)
-    if render is not None:
-        render.stop()
-    if display_proc is not None:
-        screen.close()
-        display_proc.terminate()
-        display_proc.wait(20)
-    link.close()
-    zs.close()  # an open zenoh session can keep the interpreter from exiting
-    proc.terminate()
-    proc.wait(20)
+            render = RenderLoop(PrimaryFlightDisplay.for_condition(plan, condition)).start()
+            on_tick = lambda s: render.update(s.e, s.f_t, s.x)  # noqa: E731
+        source = ModelPilotSource(plan, condition, k_n=remnant_gain(plan, condition, 0.15))
+        spec = RunSpec(plan, text, plan_sha256(plan_path), "bench", condition, "measurement", 1, clock="realtime")
+        with tempfile.TemporaryDirectory() as tmp:
+            path = Path(tmp) / "bench.mcap"
+            r0, t0 = resource.getrusage(resource.RUSAGE_SELF), time.perf_counter()
+            hooks = {} if screen is None else dict(on_start=screen.attach)
+            clock = RealTimeClock(plan.timing.tick_rate_hz)
+            result = execute_run(spec, path, source, link, clock=clock, on_tick=on_tick, **hooks)
+            figures = screen.detach() if screen is not None else None
+            r1, t1 = resource.getrusage(resource.RUSAGE_SELF), time.perf_counter()
+            run = read_run(path)
+    finally:
+        if render is not None:
+            render.stop()
+        if display_proc is not None:
+            if screen is not None:
+                screen.close()
+            display_proc.terminate()
+            display_proc.wait(20)
+        if link is not None:
+            link.close()
+        zs.close()  # an open zenoh session can keep the interpreter from exiting
+        proc.terminate()
+        proc.wait(20)
+    late = run.signals["tick_lateness"] * 1e3
+    return dict(
+        plan=plan,
+        display=display,
+        run=run,
+        result=result,
+        late_ms=late,
+        p99_ms=float(np.percentile(late, 99)),
+        wall_s=t1 - t0,
+        cpu=(r1.ru_utime - r0.ru_utime + r1.ru_stime - r0.ru_stime) / (t1 - t0),
+        rtt_ms=np.array(link.round_trips) * 1e3,
+        put_s=put_s,
+        figures=figures,
+        frames=getattr(render, "frames", None) if render is not None else None,
+    )
+
+
+def report(m: dict) -> None:
+    """Print the figures of :func:`measure`."""
+    plan, run, result, display, put_s, figures = (
+        m[k] for k in ("plan", "run", "result", "display", "put_s", "figures")
+    )
+    late, cpu, rtt = m["late_ms"], m["cpu"], m["rtt_ms"]
     s = run.signals
-    late = s["tick_lateness"] * 1e3
     if late.max() > 10:
         print(
             "late ticks (> 10 ms):",
             [(int(k), round(float(v), 1)) for k, v in zip(np.flatnonzero(late > 10), late[late > 10])][:20],
         )
-    cpu = (r1.ru_utime - r0.ru_utime + r1.ru_stime - r0.ru_stime) / (t1 - t0)
-    rtt = np.array(link.round_trips) * 1e3
     end = [e for e in run.events if e["kind"] == "run_end"][0]
     why = f" ({result.reason})" if result.reason else ""
-    print(f"run: {result.status}{why}, {len(late)} ticks, {t1 - t0:.1f} s wall, scheduling: {end['scheduling']}")
+    print(f"run: {result.status}{why}, {len(late)} ticks, {m['wall_s']:.1f} s wall, scheduling: {end['scheduling']}")
     if put_s:
         worst = np.argsort(put_s)[-5:]
         print(
@@ -156,8 +186,8 @@ def main() -> None:
         f"tick compute: p50 {np.percentile(s['tick_compute'] * 1e3, 50):.3f} ms, "
         f"p99 {np.percentile(s['tick_compute'] * 1e3, 99):.3f} ms"
     )
-    drawn = {"none": "no PFD", "inprocess": "PFD thread", "session": "values to the display process"}[args.display]
-    print(f"display: {args.display}; loop process CPU: {cpu * 100:.1f} % of one core (tick + writer + {drawn} + zenoh)")
+    drawn = {"none": "no PFD", "inprocess": "PFD thread", "session": "values to the display process"}[display]
+    print(f"display: {display}; loop process CPU: {cpu * 100:.1f} % of one core (tick + writer + {drawn} + zenoh)")
     if rtt.size:
         d = plan.platform.delay_s * 1e3
         print(
@@ -165,8 +195,8 @@ def main() -> None:
             f"p99 {np.percentile(rtt, 99):.2f} ms; minus the {d:.0f} ms platform delay: "
             f"p50 {np.percentile(rtt, 50) - d:.2f} ms, p99 {np.percentile(rtt, 99) - d:.2f} ms"
         )
-    if render is not None and getattr(render, "frames", None) is not None:
-        print(f"PFD frames drawn: {render.frames}")
+    if m["frames"] is not None:
+        print(f"PFD frames drawn: {m['frames']}")
     if figures is not None:
         put_us = np.array(put_s) * 1e6
         print(
