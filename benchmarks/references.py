@@ -12,8 +12,8 @@ the code that the optimisations touch (``hoexp.sim``, ``hoexp.recording``, the A
 * the identification: the naive per-model path (:mod:`hoexp.analysis.reference`: own regressor
   matrix, ``numpy.linalg.lstsq``, ``scipy.signal.lfilter``) on a fixed sample of the grid's models,
   extrapolated to all distinct fits;
-* the fit: one :func:`scipy.optimize.least_squares` (finite-difference Jacobian, numpy FFT model) of
-  the operator model to a fixed record of the reference loop;
+* the fit: :func:`scipy.optimize.least_squares` (finite-difference Jacobian, numpy FFT model) of the
+  operator model to a fixed record of the reference loop, from four fixed starting points;
 * real-time lateness: a ``time.sleep`` loop at 100 Hz.
 
 The timed functions take ``timer`` (default :func:`time.perf_counter`; ``run.py`` passes
@@ -139,9 +139,13 @@ def _residual(theta, u, e_f, x_f, w, n):
     return np.fft.irfft(h_pe * e_f - h_px * x_f, 2 * n)[:n] - u
 
 
+STARTS = (1.2, 0.8, 1.5, 0.6)
+"""The reference fit's starting points, as multiples of :data:`_TRUE` (a fixed multi-start)."""
+
+
 def fit_s(record, fs_hz: float, repeat: int = 1, max_nfev: int = 200, timer=time.perf_counter) -> tuple[float, int]:
-    """One plain least-squares fit of the operator model to `record`, from Table 4 x 1.2: ``(s, nfev)``
-    (time: min of `repeat`)."""
+    """Plain least-squares fits of the operator model to `record`, one from each of :data:`STARTS`:
+    ``(s, total nfev)`` (time: min of `repeat`)."""
     from scipy.optimize import least_squares
 
     u, e, x = record
@@ -151,8 +155,8 @@ def fit_s(record, fs_hz: float, repeat: int = 1, max_nfev: int = 200, timer=time
     best, nfev = float("inf"), 0
     for _ in range(repeat):
         t0 = timer()
-        sol = least_squares(_residual, _TRUE * 1.2, args=(u, e_f, x_f, w, n), max_nfev=max_nfev)
-        best, nfev = min(best, timer() - t0), sol.nfev
+        sols = [least_squares(_residual, _TRUE * f, args=(u, e_f, x_f, w, n), max_nfev=max_nfev) for f in STARTS]
+        best, nfev = min(best, timer() - t0), sum(sol.nfev for sol in sols)
     return best, nfev
 
 

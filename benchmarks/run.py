@@ -131,11 +131,13 @@ def main(argv=None) -> int:
         )
     wall = time.perf_counter() - t_start
     print()
-    print(harness.table(results, sections))
+    print(harness.table(results, sections) if results else "no results")
     bad = harness.regressions(results, sections)
     print()
     for line in bad:
         print(line)
+    if bad:
+        print(f"run.py: {len(bad)} regression(s) against {args.results}", file=sys.stderr)
     if not bad and results:
         print(f"no regression: every ratio within {harness.TOLERANCE:.0%} of the newest recorded one ({wall:.0f} s)")
     notes = [

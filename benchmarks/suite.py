@@ -116,7 +116,9 @@ def session(ctx: Context) -> Result:
         return figs[-1][key] / figs[-1]["ticks"]
 
     def reference() -> float:
-        return (ref.tick_us(ctx.paper, CONDITION, 1, ctx.timer) + ref.record_us(ctx.paper.timing.n_ticks, 1, ctx.timer)) * 1e-6
+        return (
+            ref.tick_us(ctx.paper, CONDITION, 1, ctx.timer) + ref.record_us(ctx.paper.timing.n_ticks, 1, ctx.timer)
+        ) * 1e-6
 
     per_tick, ref_per_tick = _pairs(ours, reference, max(ctx.repeat - 1, 1))
     dt = smoke.timing.dt_s
@@ -170,7 +172,7 @@ def identify(ctx: Context) -> Result:
 
 
 def fit(ctx: Context) -> Result:
-    """``hoexp fit``'s operator fit of one paper-plan run against one plain least-squares fit."""
+    """``hoexp fit``'s operator fit of one paper-plan run against plain least-squares fits (4 starts)."""
     from bench_fit import fit_once, fit_record
 
     plan, rec, first, end = fit_record(CONDITION)
