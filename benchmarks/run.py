@@ -33,7 +33,7 @@ from pathlib import Path  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
-sys.path.insert(1, str(HERE.parent))
+sys.path.append(str(HERE.parent))  # an installed or PYTHONPATH hoexp comes first
 
 import harness  # noqa: E402
 
