@@ -22,6 +22,18 @@ Measured, on one core (all thread pools set to 1 before numpy/numba are imported
   process peak RSS (``ru_maxrss``) after the fast runs;
 * accuracy: max relative difference of ``V`` (stable models with finite ``V``) and of the
   coefficient vector over the sampled models.
+
+Measured 2026-12-2x (issue 24 part 2) on a 2-core AMD EPYC VM (Zen 3, 2.45 GHz, AVX2, no
+AVX-512), shared with other jobs, ``taskset -c 1 ... --warm-cache``: fast path 204 ms wall (min
+of 9; 0.143 s on a quieter run), CPU time (``time.process_time``, min of 5) 188 ms, of which fit
+36 ms (the refinement 19 ms), simulation 135 ms (FIR products ~70 ms at ~72 % of the FMA peak on
+13 zero-padded lags, all-pole recursion ~52 ms at ~1.7 cycles per 4-model tap: load/store bound),
+stability 1.6 ms, model table 2 ms. Naive path 0.61 ms/model (contended); max rel V diff 3.8e-11.
+Tried without gain (results bit-identical, slower): splitting the simulation groups by
+``n_be``/``n_bx`` class to cut the padding (smaller GEMMs and recursion loops cost more than the
+~25 % fewer FIR flops save), time blocks of 32/128/256, two or three taps per recursion pass;
+a contiguous ``R^T`` in the refinement (~1 ms) and ``fastmath`` reassociation of the fit (~4 ms,
+coefficients change by up to 1e-6 absolute on ill-conditioned fits).
 """
 
 from __future__ import annotations
