@@ -23,7 +23,7 @@ Measured, on one core (all thread pools set to 1 before numpy/numba are imported
 * accuracy: max relative difference of ``V`` (stable models with finite ``V``) and of the
   coefficient vector over the sampled models.
 
-Measured 2026-12-2x (issue 24 part 2) on a 2-core AMD EPYC VM (Zen 3, 2.45 GHz, AVX2, no
+Measured 2026-12-22 (issue 24 part 2) on a 2-core AMD EPYC VM (Zen 3, 2.45 GHz, AVX2, no
 AVX-512), shared with other jobs, ``taskset -c 1 ... --warm-cache``: fast path 204 ms wall (min
 of 9; 0.143 s on a quieter run), CPU time (``time.process_time``, min of 5) 188 ms, of which fit
 36 ms (the refinement 19 ms), simulation 135 ms (FIR products ~70 ms at ~72 % of the FMA peak on
