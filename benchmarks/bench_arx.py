@@ -34,6 +34,14 @@ Tried without gain (results bit-identical, slower): splitting the simulation gro
 ~25 % fewer FIR flops save), time blocks of 32/128/256, two or three taps per recursion pass;
 a contiguous ``R^T`` in the refinement (~1 ms) and ``fastmath`` reassociation of the fit (~4 ms,
 coefficients change by up to 1e-6 absolute on ill-conditioned fits).
+Also tried without gain (2026-12-22, second session; scratch kernels in ``/tmp/i24I/mine``):
+per-``n_a`` recursion passes with the taps unrolled (one specialisation per ``n_a``) and the
+error sum fused, 1.14x slower (bit-identical), 1.04x with classes {5-7}, {3-4}, {1-2} padded
+(the per-row loop set-up and alias checks over 40-model slices cost more than the saved
+stores; non-contiguous 2-D views or a flat buffer with computed offsets do not vectorise at
+all, 1.7-2.9x slower); taps oldest first with the error fused into the ``a_1`` pass, 1.03x
+slower (V within 6e-14); holding 4 models' history in scalars with time innermost: LLVM does
+not SLP-vectorise it (scalar FMAs only), so register-resident history needs explicit SIMD.
 """
 
 from __future__ import annotations
