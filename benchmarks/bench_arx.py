@@ -22,6 +22,26 @@ Measured, on one core (all thread pools set to 1 before numpy/numba are imported
   process peak RSS (``ru_maxrss``) after the fast runs;
 * accuracy: max relative difference of ``V`` (stable models with finite ``V``) and of the
   coefficient vector over the sampled models.
+
+Measured 2026-12-22 (issue 24 part 2) on a 2-core AMD EPYC VM (Zen 3, 2.45 GHz, AVX2, no
+AVX-512), shared with other jobs, ``taskset -c 1 ... --warm-cache``: fast path 204 ms wall (min
+of 9; 0.143 s on a quieter run), CPU time (``time.process_time``, min of 5) 188 ms, of which fit
+36 ms (the refinement 19 ms), simulation 135 ms (FIR products ~70 ms at ~72 % of the FMA peak on
+13 zero-padded lags, all-pole recursion ~52 ms at ~1.7 cycles per 4-model tap: load/store bound),
+stability 1.6 ms, model table 2 ms. Naive path 0.61 ms/model (contended); max rel V diff 3.8e-11.
+Tried without gain (results bit-identical, slower): splitting the simulation groups by
+``n_be``/``n_bx`` class to cut the padding (smaller GEMMs and recursion loops cost more than the
+~25 % fewer FIR flops save), time blocks of 32/128/256, two or three taps per recursion pass;
+a contiguous ``R^T`` in the refinement (~1 ms) and ``fastmath`` reassociation of the fit (~4 ms,
+coefficients change by up to 1e-6 absolute on ill-conditioned fits).
+Also tried without gain (2026-12-22, second session; scratch kernels in ``/tmp/i24I/mine``):
+per-``n_a`` recursion passes with the taps unrolled (one specialisation per ``n_a``) and the
+error sum fused, 1.14x slower (bit-identical), 1.04x with classes {5-7}, {3-4}, {1-2} padded
+(the per-row loop set-up and alias checks over 40-model slices cost more than the saved
+stores; non-contiguous 2-D views or a flat buffer with computed offsets do not vectorise at
+all, 1.7-2.9x slower); taps oldest first with the error fused into the ``a_1`` pass, 1.03x
+slower (V within 6e-14); holding 4 models' history in scalars with time innermost: LLVM does
+not SLP-vectorise it (scalar FMAs only), so register-resident history needs explicit SIMD.
 """
 
 from __future__ import annotations
