@@ -9,6 +9,51 @@ os.environ.setdefault("SDL_AUDIODRIVER", "dummy")
 ROOT = Path(__file__).resolve().parent.parent
 PLANS = ROOT / "experiment_plans"
 
+# Under CI (the env var CI set, as .ci/run does) a skipped test fails: .ci/run installs every tool the
+# suite needs, so a skip there hides a feature that went untested. Only these may skip under CI:
+# test id or skip-reason prefix -> why a CI machine of this project's kind truly lacks what it needs.
+SKIP_ALLOWED_IN_CI: dict[str, str] = {}
+
+
+def _in_ci() -> bool:
+    return os.environ.get("CI", "").strip().lower() not in ("", "0", "false", "no")
+
+
+def _skip_reason(report) -> str:
+    longrepr = report.longrepr
+    text = longrepr[2] if isinstance(longrepr, tuple) and len(longrepr) == 3 else str(longrepr)
+    return text.removeprefix("Skipped: ")
+
+
+def _skip_allowed(nodeid: str, reason: str) -> bool:
+    return any(nodeid.startswith(key) or reason.startswith(key) for key in SKIP_ALLOWED_IN_CI)
+
+
+def _fail_the_skip(report, what: str) -> None:
+    reason = _skip_reason(report)
+    if _skip_allowed(report.nodeid, reason):
+        return
+    report.outcome = "failed"
+    report.longrepr = (
+        f"{what} skipped under CI: {reason}\n"
+        "CI installs what the tests need (.ci/run), so a skip there is a failure; a machine of CI's kind that "
+        "truly lacks it goes into SKIP_ALLOWED_IN_CI in tests/conftest.py, with the reason."
+    )
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item, call):
+    report = (yield).get_result()
+    if report.skipped and not hasattr(report, "wasxfail") and _in_ci():
+        _fail_the_skip(report, "test")
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_make_collect_report(collector):
+    report = (yield).get_result()
+    if report.skipped and _in_ci():  # a module-level skip (pytest.importorskip, pytest.skip(allow_module_level))
+        _fail_the_skip(report, "module")
+
 
 @pytest.fixture(scope="session")
 def paper_plan():

@@ -9,10 +9,13 @@ from pathlib import Path
 
 import pytest
 from conftest import free_port
+from support import record_timing, token_seen, wait_until
 
 from hoexp.experiment.headless import headless_session
 from hoexp.station.sessions import announcer
 from hoexp.station.transport import key, open_session
+
+ALIVE = key("lab", "analysis", "alive")
 
 
 @pytest.fixture()
@@ -70,7 +73,10 @@ def test_service_summarises_a_recorded_run_within_seconds(tmp_path, endpoint):
             closed_at[spec.run_id] = time.monotonic()
             announce(result, spec)
 
-        time.sleep(1.0)  # let the three sessions connect
+        for session in (listener, announce.session):  # the three sessions are connected
+            wait_until(
+                lambda s=session: token_seen(s, ALIVE), 60, "the analysis service's token at the test's sessions"
+            )
         headless_session("smoke", "1", str(tmp_path / "rec"), on_run_closed=on_closed, log=lambda s: None)
         deadline = time.monotonic() + 60
         while len(summaries) < 4 and time.monotonic() < deadline:
@@ -80,7 +86,7 @@ def test_service_summarises_a_recorded_run_within_seconds(tmp_path, endpoint):
         t_first, first = summaries[0]
         assert first["condition"] == "C0" and first["run_id"] == "measurement-01"
         assert first["n_models"] == 4 * 4 * 10 * 4 * 7  # the full Cartesian grid, as the paper counts
-        assert t_first - closed_at["measurement-01"] < 15.0
+        record_timing("live_summary_after_run_closed_s", t_first - closed_at["measurement-01"], 15.0)
         c3 = [s for _, s in summaries if s["condition"] == "C3"]
         assert all(any(sel["has_output_response"] for sel in s["selected"]) for s in c3)
         runs = sorted((tmp_path / "live" / "runs").glob("*.json"))
@@ -129,7 +135,7 @@ def test_service_is_confined_to_its_recordings_and_survives_bad_messages(tmp_pat
             key("lab", "analysis", "error"), lambda s: errors.append(json.loads(s.payload.to_bytes()))
         )
         listener.declare_subscriber(key("lab", "analysis", "summary"), lambda s: summaries.append(s))
-        time.sleep(1.0)
+        wait_until(lambda: token_seen(listener, ALIVE), 60, "the analysis service's token at the test's session")
         topic = key("lab", "recording", "closed")
         probes = [
             {"path": "../../../../etc/passwd"},

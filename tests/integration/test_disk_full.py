@@ -16,11 +16,12 @@ import time
 from pathlib import Path
 
 import pytest
+from support import record_timing
 
 from hoexp.errors import ExitStatus
 from hoexp.recording import read_run
 
-pytestmark = pytest.mark.skipif(
+pytestmark = pytest.mark.skipif(  # under CI (root, .ci/run) a skip is a failure: tests/conftest.py
     os.geteuid() != 0 or shutil.which("mount") is None, reason="mounting a small tmpfs needs root and mount(8)"
 )
 
@@ -136,8 +137,9 @@ def test_real_time_run_stops_at_once_when_the_disk_fills(small_disk):
     result = json.loads(out.strip().splitlines()[-1])
     assert proc.returncode == ExitStatus.INVALID_RUN and result["status"] == "invalid", (out, err)
     assert "No space left on device" in result["reason"] and "closed the file" in result["recording_error"]
-    # The run stopped at the next flush (1 s of run time, 0.5 s at --speed 2), not after its 23.5 s.
-    assert stopped_after_s < 5, stopped_after_s
+    # The run stopped at the next flush (1 s of run time, 0.5 s at --speed 2), not after its 23.5 s: the
+    # count of ticks below says so; the wall time is benchmarks/suite_timings.py's to judge.
+    record_timing("run_stopped_after_disk_full_s", stopped_after_s, 5.0)
     run = read_run(disk / "smoke/1/C3/measurement-01.mcap")
     end = _end(run)
     assert run.complete and end["status"] == "invalid" and end["ticks"] < 2000

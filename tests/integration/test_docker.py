@@ -11,6 +11,7 @@ from pathlib import Path
 import pytest
 import yaml
 from conftest import ROOT, free_port
+from support import wait_until
 
 from hoexp.cli import build_parser
 from hoexp.errors import ExitStatus
@@ -93,11 +94,12 @@ def test_router_access_control_allows_only_hoexp_keys(tmp_path):
     client = zenoh.open(zenoh.Config.from_file(str(_client_config(tmp_path, port))))
     got = []
     router.declare_subscriber("**", lambda s: got.append(str(s.key_expr)))
-    time.sleep(0.3)
-    client.put("hoexp/lab/x", b"1")
+    # put until the router's subscriber is known at the client, then the denied key and a last allowed one
+    wait_until(lambda: client.put("hoexp/lab/x", b"1") or got, 30, "the router's subscriber at the client")
     client.put("elsewhere/x", b"1")
-    time.sleep(0.5)
-    assert got == ["hoexp/lab/x"]
+    client.put("hoexp/lab/y", b"1")  # after the denied key on the same link: it would have come first
+    wait_until(lambda: "hoexp/lab/y" in got, 30, "the put after the denied key")
+    assert set(got) == {"hoexp/lab/x", "hoexp/lab/y"}, got
     client.close()
     router.close()
 

@@ -180,7 +180,8 @@ def test_parquet_reads_back_exactly_with_pyarrow(exported):
 
 
 def test_pandas_reads_csv_and_parquet_exactly(exported):
-    pd = pytest.importorskip("pandas")
+    import pandas as pd  # in the lock (the stats extra): a plain import, never a skip
+
     (row, run), *_ = runs_of(exported["csv"])
     frames = {
         "csv": pd.read_csv(exported["csv"] / row["file"]),

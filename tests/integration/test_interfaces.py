@@ -187,7 +187,7 @@ def test_motion_header_compiles_to_the_struct_layout(tmp_path):
     """A C program built with motion.h writes a setpoint that hoexp's MOTION struct reads back."""
     cc = shutil.which("cc") or shutil.which("gcc")
     if cc is None:
-        pytest.skip("no C compiler")
+        pytest.skip("no C compiler (Debian's gcc; under CI a failure: tests/conftest.py)")
     program = tmp_path / "write.c"
     program.write_text(
         '#include <stdio.h>\n#include <string.h>\n#include "motion.h"\n'

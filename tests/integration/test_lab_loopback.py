@@ -13,6 +13,7 @@ import time
 
 import pytest
 from conftest import ROOT, free_port
+from support import wait_until
 
 pytestmark = pytest.mark.skipif(
     __import__("shutil").which("openssl") is None, reason="certificates need openssl (hoexp lab-config)"
@@ -79,7 +80,7 @@ def test_the_router_logs_denied_keys_and_refused_connections_rate_limited(lab, t
         viewer.put("hoexp/lab/motion/setpoint", b"\x00" * 56)
         time.sleep(0.002)
     viewer.put("elsewhere/key", b"x")
-    time.sleep(0.5)
+    wait_until(lambda: _router_lines(err, "denied Put \\(ingress\\) on elsewhere/key", 1, 0), 30, "the last put denied")
     viewer.close()
     denied = _router_lines(err, r"denied Put \(ingress\) on hoexp/lab/motion/setpoint to viewer", 12)
     counts = [int(re.search(r"\((\d+) so far\)", line).group(1)) for line in denied]
@@ -92,7 +93,7 @@ def test_the_router_logs_denied_keys_and_refused_connections_rate_limited(lab, t
         open_session(config_file=str(tmp_path / "other" / "loop.json5"))
     with socket.create_connection(("127.0.0.1", port)) as s:
         s.sendall(b"GET / HTTP/1.0\r\n\r\n")
-        time.sleep(0.3)
+        wait_until(lambda: len(_router_lines(err, "TLS handshake failed", 2, 0)) >= 2, 30, "the plain bytes refused")
     refused = _router_lines(err, r"refused a connection: TLS handshake failed", 2)
     assert len(refused) >= 2 and all("Hint" not in line for line in refused), err.read_text()
     text = err.read_text()

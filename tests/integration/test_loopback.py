@@ -3,10 +3,10 @@
 import socket
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 from conftest import free_port
+from support import wait_until
 
 from hoexp.reports.pipeline import dask_client
 
@@ -67,8 +67,7 @@ def test_services_listen_on_loopback_only(tmp_path):
     try:
         for p in procs:
             assert "ready" in p.stdout.readline()
-        time.sleep(0.5)
-        new = _listeners() - before
+        new = wait_until(lambda: _listeners() - before, 30, "the services listening")
         assert new, "the services should listen somewhere"
         assert all(_is_loopback(a) for a, _ in new), new
     finally:

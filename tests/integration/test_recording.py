@@ -15,6 +15,7 @@ import pytest
 from google.protobuf import descriptor_pb2
 from mcap.reader import SeekingReader, make_reader
 from mcap_protobuf.decoder import DecoderFactory
+from support import record_timing
 
 from hoexp.errors import RecordingError
 from hoexp.recording import RunWriter, expand_paths, iter_runs, read_run, recover
@@ -271,16 +272,15 @@ def test_write_and_read_speed(tmp_path):
     run = read_run(path)
     read_s = time.perf_counter() - start
     assert run.n_ticks == 9000
-    # Loose bounds for shared machines; measured 7.5-12 us per tick and 50-95 ms here.
-    assert per_tick < 50e-6, f"write_tick takes {per_tick * 1e6:.1f} us"
-    assert read_s < 1.0, f"reading 9000 ticks takes {read_s:.2f} s"
+    # Speed goals, judged by benchmarks/suite_timings.py (measured 7.5-12 us per tick and 50-95 ms).
+    record_timing("write_tick_per_tick_s", per_tick, 50e-6)
+    record_timing("read_9000_ticks_s", read_s, 1.0)
 
 
 def _rerun_cli() -> Path:
-    """The rerun CLI next to this Python (the extra `replay`), or skip."""
+    """The rerun CLI next to this Python (the extra `replay`, in the lock)."""
     rerun = Path(sys.executable).with_name("rerun")
-    if not rerun.exists():
-        pytest.skip("rerun CLI not installed next to this Python")
+    assert rerun.exists(), f"rerun CLI not installed next to this Python ({rerun}): install the lock"
     return rerun
 
 

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import rerun.chunk as rrc
+from support import wait_until
 
 from hoexp.cli.replay import add_parsers as add_replay_command
 from hoexp.cli.replay import cmd_replay
@@ -374,7 +375,8 @@ def test_spawned_viewer_on_loopback_receives_the_run(run_file, tmp_path, monkeyp
     monkeypatch.setenv("XDG_RUNTIME_DIR", str(tmp_path))
     port = _free_port()
     try:
-        time.sleep(1.0)
+        x_socket = Path(f"/tmp/.X11-unix/X{display[1:]}")
+        wait_until(lambda: x_socket.exists() or xvfb.poll() is not None, 30, f"Xvfb's socket {x_socket}")
         try:
             url = spawn_viewer(port)
         except HoexpError as err:

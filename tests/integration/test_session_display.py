@@ -12,6 +12,7 @@ import time
 import numpy as np
 import pytest
 from conftest import ROOT, free_port
+from support import record_timing, wait_until
 from test_interfaces import _capture, check_message
 
 from hoexp.errors import ExitStatus
@@ -71,7 +72,8 @@ def test_one_display_process_serves_two_runs_and_their_recordings_hold_its_frame
         router.put("hoexp/lab/display/values", b"\x00" * 7)
         router.put("hoexp/lab/display/values", b"\x00" * 16 + b"\xff" * 32)
         router.put("hoexp/lab/display/screen", json.dumps({"screen": "break", "seconds": 1, "title": "Break"}))
-        time.sleep(1.5)
+        # the break screen, sent last, is drawn (and shot) once the messages before it were handled
+        wait_until(lambda: list(shots.glob("*-break.png")) or display.poll() is not None, 60, "the break screen's shot")
         assert display.poll() is None
     finally:
         display.terminate()
@@ -90,7 +92,12 @@ def test_one_display_process_serves_two_runs_and_their_recordings_hold_its_frame
         assert k[0] < 0.05 * run.n_ticks and k[-1] > 0.95 * run.n_ticks  # the frames cover the run
         assert np.all(frames["flip_ns"][frames["k"] >= 0] > frames["published_ns"][frames["k"] >= 0])
         assert run.end_event["display_frames"] == pytest.approx(fig, nan_ok=True)
-        assert 10 < fig["interval_median_ms"] < 25 and fig["lag_median_ms"] < fig["lag_max_ms"] < 1000
+        # bounded counts, not speed goals (those are benchmarks/suite_timings.py's): at 60 Hz, at most 10 %
+        # of the frame intervals longer than 1.5 periods; the lag figures are ordered and finite
+        assert fig["dropped_frames"] <= 0.1 * fig["frames"], fig
+        assert fig["interval_median_ms"] > 0 and fig["lag_median_ms"] <= fig["lag_p95_ms"] <= fig["lag_max_ms"] < np.inf
+        record_timing("display_interval_median_s", fig["interval_median_ms"] / 1e3, 0.025)
+        record_timing("display_lag_max_s", fig["lag_max_ms"] / 1e3, 1.0)
         assert set(fig) == {"frames", "interval_median_ms", "interval_max_ms", "dropped_frames", "lag_median_ms",
                             "lag_p95_ms", "lag_max_ms"}  # fmt: skip
     names = sorted(p.name for p in shots.glob("*.png"))

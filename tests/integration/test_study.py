@@ -13,14 +13,14 @@ import subprocess
 import sys
 from pathlib import Path
 
+import jinja2  # noqa: F401  (the stats extra is in the lock: plain imports, never a skip)
+import pingouin  # noqa: F401
 import pytest
 import yaml
 
 from hoexp.cli import main
 from tests.conftest import PLANS
 
-pytest.importorskip("pingouin")
-pytest.importorskip("jinja2")
 pytestmark = [pytest.mark.slow, pytest.mark.timeout(2400)]  # five whole sessions first: ~9 min on a busy 2-core machine
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")

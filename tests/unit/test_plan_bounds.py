@@ -10,6 +10,7 @@ from contextlib import redirect_stderr
 import pytest
 import yaml
 from conftest import PLANS
+from support import record_timing
 
 from hoexp.errors import ExitStatus, PlanError
 from hoexp.plan import parse_plan
@@ -52,7 +53,7 @@ def test_too_many_sines_is_refused_quickly():
     t0 = time.perf_counter()  # 1e5 sines (was: 14.6 TiB asked for later): refused by the plan's size
     with pytest.raises(PlanError, match="too long for a plan"):
         parse_plan(_with("forcing/target", [dict(sine, n=i + 1) for i in range(100_000)]), source="p.yaml")
-    assert time.perf_counter() - t0 < 60
+    record_timing("plan_of_1e5_sines_refused_s", time.perf_counter() - t0, 60.0)
 
 
 def test_a_huge_grid_is_refused():

@@ -8,13 +8,12 @@ from __future__ import annotations
 import json
 
 import numpy as np
+import pingouin  # noqa: F401  (the stats extra is in the lock: a plain import, never a skip)
 import pytest
 from scipy import stats as sps
 
-pytest.importorskip("pingouin")
-
-from hoexp.analysis.stats import rm_anova_critical_c, sentence  # noqa: E402
-from hoexp.reports.stats_report import stats_lines, write_stats  # noqa: E402
+from hoexp.analysis.stats import rm_anova_critical_c, sentence
+from hoexp.reports.stats_report import stats_lines, write_stats
 
 # 8 subjects x 4 conditions: a condition effect, a subject effect and a much larger spread in C3
 # than elsewhere (sphericity violated), fixed numbers so that the test reads as a known data set.
