@@ -90,7 +90,47 @@ def test_ci_installs_as_the_readme_says():
     ]
     readme = _readme_install_steps()
     assert [ln.replace(" -q", "") for ln in ci[: len(readme)]] == readme
-    assert ci[len(readme)].startswith(".venv/bin/python -m pytest -q")
+    assert ci[len(readme)].replace(" -p no:cacheprovider", "") == _readme_test_command()  # one command
+    assert "-rs" in _readme_test_command()  # skips are listed, with their reasons
+
+
+def _readme_test_command() -> str:
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    (line,) = [ln for ln in text.splitlines() if ln.startswith("    python3 -m venv .venv &&") and "pytest" in ln]
+    return line.split("&&")[-1].strip()
+
+
+def test_ci_fails_a_skip_except_the_allowed(tmp_path):
+    """.ci/run exports CI=1, under which tests/conftest.py turns a skip (of a test or a module) into a failure,
+    except for SKIP_ALLOWED_IN_CI; without CI a skip stays a skip. Checked on a copy of the conftest."""
+    import os
+    import subprocess
+    import sys
+
+    assert "export CI=1" in (ROOT / ".ci/run").read_text(encoding="utf-8").splitlines()
+    conftest = (ROOT / "tests/conftest.py").read_text(encoding="utf-8")
+    (tmp_path / "conftest.py").write_text(conftest + '\nSKIP_ALLOWED_IN_CI["needs the moon"] = "no moon here"\n')
+    (tmp_path / "test_skips.py").write_text(
+        "import pytest\n\n"
+        "def test_missing_tool():\n    pytest.skip('needs a tool')\n\n"
+        "@pytest.mark.skipif(True, reason='needs the moon: allowed')\ndef test_allowed():\n    pass\n\n"
+        "@pytest.mark.xfail(reason='known')\ndef test_known():\n    assert False\n"
+    )
+    (tmp_path / "test_module_skip.py").write_text("import pytest\n\npytest.importorskip('no_such_module_25')\n")
+
+    def run(ci: str | None) -> subprocess.CompletedProcess:
+        env = {k: v for k, v in os.environ.items() if k != "CI"} | ({"CI": ci} if ci is not None else {})
+        cmd = [sys.executable, "-m", "pytest", "-q", "-rs", "-p", "no:cacheprovider", "--continue-on-collection-errors"]
+        return subprocess.run(cmd, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)
+
+    for ci in (None, "", "0", "false"):
+        out = run(ci)
+        assert out.returncode == 0 and "3 skipped, 1 xfailed" in out.stdout, (ci, out.stdout)
+    for ci in ("1", "true"):
+        out = run(ci)
+        assert out.returncode == 1, out.stdout
+        assert "1 failed, 1 skipped, 1 xfailed, 1 error" in out.stdout, out.stdout
+        assert "test skipped under CI: needs a tool" in out.stdout and "module skipped under CI" in out.stdout
 
 
 def test_docker_installs_the_lock_without_resolving():
