@@ -50,7 +50,13 @@ def add_parsers(sub) -> None:
     add_table_args(p)
     p.set_defaults(func=cmd_analyze)
 
-    p = sub.add_parser("analysis-service", help="analyse every recording announced on zenoh as it closes")
+    p = sub.add_parser(
+        "analysis-service",
+        help="analyse every recording announced on zenoh as it closes",
+        description="Identifies every completed measurement run announced on zenoh as its recording closes (only "
+        "files inside ROOT), writes its report to OUT and publishes a summary (or the error) on zenoh; at start it "
+        "catches up on runs under ROOT without a result.",
+    )
     p.add_argument("--out", default="reports/live", metavar="DIR", help="report folder (default: %(default)s)")
     zenoh_args(p)
     p.add_argument("--grid", default=None, metavar="SPEC", help=GRID_HELP)

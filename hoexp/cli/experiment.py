@@ -10,7 +10,13 @@ from hoexp.cli.common import live_view, plan_arg, run_options, zenoh_args
 
 
 def add_parsers(sub) -> None:
-    p = sub.add_parser("session", help="run (or resume) a subject's whole session of a plan")
+    p = sub.add_parser(
+        "session",
+        help="run (or resume) a subject's whole session of a plan",
+        description="Runs a subject's session of a plan in the plan's condition order (Latin square): training "
+        "runs until consistent, then the measurement runs, one MCAP file per run under RECORDINGS/<plan>/<subject>/. "
+        "A session folder that exists is resumed where it stopped; the pilot is the simulated one.",
+    )
     plan_arg(p)
     p.add_argument("--subject", required=True, metavar="ID", help="subject id, one of the plan's design.subjects")
     p.add_argument(
@@ -32,7 +38,13 @@ def add_parsers(sub) -> None:
     zenoh_args(p)
     p.set_defaults(func=cmd_session)
 
-    p = sub.add_parser("demo", help="the smoke plan headless with the simulated pilot, then its analysis")
+    p = sub.add_parser(
+        "demo",
+        help="the smoke plan headless with the simulated pilot, then its analysis",
+        description="Records a whole session of a plan (default: the short smoke plan) with the simulated pilot "
+        "under the fast clock, then identifies it (ARX/mBIC, the paper's Figs. 6-8) and prints the critical c "
+        "and the selected orders per condition.",
+    )
     p.add_argument(
         "--plan",
         default="smoke",
@@ -48,7 +60,11 @@ def add_parsers(sub) -> None:
     p.set_defaults(func=cmd_demo)
 
     p = sub.add_parser(
-        "plan", help="list the shipped plans, or validate a plan and show its orders, loop margins and remnant gains"
+        "plan",
+        help="list the shipped plans, or validate a plan and show its orders, loop margins and remnant gains",
+        description="Without PLAN, lists the shipped plans. With PLAN, validates it and prints its conditions, "
+        "each subject's condition order, and for its simulated pilot the crossover frequency, phase margin and "
+        "remnant gain K_n per condition.",
     )
     p.add_argument(
         "plan",
@@ -59,7 +75,13 @@ def add_parsers(sub) -> None:
     )
     p.set_defaults(func=cmd_plan)
 
-    p = sub.add_parser("recover", help="rebuild a readable, indexed MCAP file from one left by a killed process")
+    p = sub.add_parser(
+        "recover",
+        help="rebuild a readable, indexed MCAP file from one left by a killed process",
+        description="Reads every complete record of a damaged MCAP file (no footer or index: the writer was "
+        "killed, the disk filled) and writes them to a new, indexed file; the original is kept. Refuses while "
+        "the file's session is still recording.",
+    )
     p.add_argument("file", metavar="FILE", help="the damaged .mcap file")
     p.add_argument("-o", "--output", default=None, metavar="FILE", help="output file (default: <FILE>.recovered.mcap)")
     p.set_defaults(func=cmd_recover)

@@ -13,7 +13,13 @@ from hoexp.errors import ExitStatus, HoexpError, UsageError
 
 
 def add_parsers(sub) -> None:
-    p = sub.add_parser("run", help="the loop process: record one run of a session in real time")
+    p = sub.add_parser(
+        "run",
+        help="the loop process: record one run of a session in real time",
+        description="Runs the 100 Hz loop of one run of a plan (subject, condition, kind, index), by default on the "
+        "real-time clock against the motion platform on zenoh, records it to one MCAP file and prints one JSON result line. "
+        "The console starts one per run; see docs/station.md.",
+    )
     plan_arg(p)
     p.add_argument("--subject", required=True, metavar="ID", help="subject id, one of the plan's design.subjects")
     p.add_argument(
@@ -48,7 +54,13 @@ def add_parsers(sub) -> None:
     zenoh_args(p)
     p.set_defaults(func=cmd_run, extra="station")
 
-    p = sub.add_parser("console", help="the operator console (Textual UI; --auto: the whole session unattended)")
+    p = sub.add_parser(
+        "console",
+        help="the operator console (Textual UI; --auto: the whole session unattended)",
+        description="The experimenter's console for a subject's session: uses the running router, platform and "
+        "display or starts them, runs each run as a `hoexp run` loop process, shows progress and quality, and resumes a session. "
+        "--auto runs the whole session without a UI. See docs/station.md.",
+    )
     plan_arg(p)
     p.add_argument(
         "--subject", default=None, metavar="ID", help="subject id (the UI asks if omitted; --auto: the plan's first)"
@@ -65,7 +77,13 @@ def add_parsers(sub) -> None:
     zenoh_args(p)
     p.set_defaults(func=cmd_console, extra="station")
 
-    p = sub.add_parser("platform", help="the motion-platform stand-in process (30 ms delay) on zenoh")
+    p = sub.add_parser(
+        "platform",
+        help="the motion-platform stand-in process (30 ms delay) on zenoh",
+        description="Stands in for the motion platform: receives the loop's motion setpoints on zenoh and reports "
+        "the platform state after the plan's platform delay (30 ms), within its actuator limits, and holds the "
+        "platform's liveliness token. See docs/station.md.",
+    )
     plan_arg(p, "plan whose platform section to apply (delay, actuator, limits)")
     zenoh_args(p)
     p.set_defaults(func=cmd_platform, extra="station")

@@ -22,10 +22,32 @@ def _subparsers(parser: argparse.ArgumentParser) -> dict[str, argparse.ArgumentP
     return dict(action.choices)
 
 
+def _summaries(parser: argparse.ArgumentParser) -> dict[str, str | None]:
+    action = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    return {a.dest: a.help for a in action._choices_actions}
+
+
+def test_every_command_has_a_summary_and_a_description():
+    """`hoexp --help` lists each command with a one-line summary; `hoexp CMD --help` opens with a description
+    of its own (a sentence or more, not the summary again)."""
+    parser = build_parser()
+    subs, summaries = _subparsers(parser), _summaries(parser)
+    assert set(summaries) == set(subs)
+    short = [n for n, text in summaries.items() if not text or len(text) < 20]
+    undescribed = [
+        n
+        for n, sub in subs.items()
+        if not sub.description or len(sub.description) < 40 or sub.description == summaries[n]
+    ]
+    assert not short, "commands without a summary in hoexp --help: " + ", ".join(short)
+    assert not undescribed, "commands without a description in hoexp CMD --help: " + ", ".join(undescribed)
+    for name, sub in subs.items():
+        assert sub.description.split()[0] in sub.format_help(), name  # argparse prints it
+
+
 def test_every_option_and_positional_of_every_command_has_help():
     missing, bare = [], []
     for name, sub in _subparsers(build_parser()).items():
-        assert sub.description or sub.format_usage(), name
         for action in sub._actions:
             if isinstance(action, argparse._HelpAction):
                 continue

@@ -111,8 +111,19 @@ def test_the_lock_keeps_extras():
 
 
 def test_rerun_sdk_is_bounded_to_one_minor_release():
+    """rerun's .rrd format and API change with every minor release: exactly ``>=0.M,<0.(M+1)``, the locked one inside."""
+    from packaging.requirements import Requirement
+    from packaging.version import Version
+
     spec = next(s for s in PYPROJECT["project"]["optional-dependencies"]["replay"] if s.startswith("rerun-sdk"))
-    assert ">=" in spec and "<" in spec
+    bounds = {(s.operator, Version(s.version)) for s in Requirement(spec).specifier}
+    assert len(bounds) == 2, spec
+    (low,) = [v for op, v in bounds if op == ">="]
+    (high,) = [v for op, v in bounds if op == "<"]
+    assert low.release[:1] == (0,) and len(low.release) == 2, spec  # a 0.M release, no patch level
+    assert high.release == (0, low.minor + 1), spec
+    (locked,) = _pins(ROOT / "requirements/lock.txt")["rerun-sdk"]
+    assert low <= Version(locked) < high and Version(locked).release[:2] == low.release, (spec, locked)
 
 
 def test_the_lock_is_found_at_the_top_too():
