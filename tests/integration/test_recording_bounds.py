@@ -7,9 +7,11 @@ chunk that declares a small size but inflates to more.
 
 from __future__ import annotations
 
+import contextlib
 import struct
 import subprocess
 import sys
+import tracemalloc
 import zlib
 
 import lz4.frame
@@ -54,13 +56,57 @@ def _lz4_zeros(size: int) -> bytes:
 GIB = 2**30
 
 
+@contextlib.contextmanager
+def count_decompressors():
+    """Count every zstd and lz4 decompressor made or one-shot decompression called while inside:
+    {name: calls}. The real ones still run (a decompression-bomb check needs them not to)."""
+    calls: dict[str, int] = {}
+    targets = [
+        (zstandard, "ZstdDecompressor"),
+        (zstandard, "decompress"),
+        (lz4.frame, "LZ4FrameDecompressor"),
+        (lz4.frame, "decompress"),
+        (lz4.frame, "decompress_chunk"),
+        (lz4.frame, "open"),
+    ]
+    saved = [(mod, name, getattr(mod, name)) for mod, name in targets if hasattr(mod, name)]
+
+    def counted(name, real):
+        def wrapper(*args, **kwargs):
+            calls[name] = calls.get(name, 0) + 1
+            return real(*args, **kwargs)
+
+        return wrapper
+
+    for mod, name, real in saved:
+        setattr(mod, name, counted(f"{mod.__name__}.{name}", real))
+    try:
+        yield calls
+    finally:
+        for mod, name, real in saved:
+            setattr(mod, name, real)
+
+
 @pytest.mark.parametrize("compression,pack", [("zstd", _zstd_zeros), ("lz4", _lz4_zeros)])
 def test_a_gigabyte_chunk_in_a_small_file_is_refused_before_inflating(tmp_path, compression, pack):
     path = tmp_path / f"bomb-{compression}.mcap"
     path.write_bytes(_file(_chunk(compression, pack(GIB), GIB)))
     assert path.stat().st_size < 5 * 2**20
-    with pytest.raises(RecordingTooLarge, match=r"declares 1024\.0 MiB uncompressed.*decompression bomb"):
-        read_run(path)
+    tracemalloc.start()
+    try:
+        with (
+            count_decompressors() as calls,
+            pytest.raises(RecordingTooLarge, match=r"declares 1024\.0 MiB uncompressed.*decompression bomb"),
+        ):
+            read_run(path)
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    # refused before inflating: no decompressor made or called, and never more than the file's size in memory
+    assert calls == {}, calls
+    assert peak < 2 * path.stat().st_size + 2**20, (
+        f"{peak / 2**20:.1f} MiB allocated reading a {path.stat().st_size} B file"
+    )
     proc = subprocess.run(
         [sys.executable, "-m", "hoexp", "analyze", str(path), "--out", str(tmp_path / "out")],
         capture_output=True,
@@ -89,5 +135,7 @@ def test_a_chunk_that_inflates_beyond_its_declared_size_is_where_the_file_breaks
     data = bytes(10 * 2**20)
     path = tmp_path / "liar.mcap"
     path.write_bytes(_file(_chunk("zstd", zstandard.ZstdCompressor().compress(data), 1000, zlib.crc32(data[:1000]))))
-    scan = scan_file(path)
+    with count_decompressors() as calls:
+        scan = scan_file(path)
     assert scan.messages == [] and "does not match its declared size" in scan.problem
+    assert calls == {"zstandard.ZstdDecompressor": 1}  # what the bomb test counts is what the scanner uses
