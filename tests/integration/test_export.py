@@ -1,6 +1,6 @@
 """``hoexp export`` end to end: a real smoke session exported by the real command to CSV, MAT and
-Parquet, read back with the stdlib csv module, scipy.io.loadmat and pyarrow (pandas too where it is
-installed) and compared exactly against ``read_run``; refusal to overwrite; an unreadable file."""
+Parquet, read back with the stdlib csv module, scipy.io.loadmat, pyarrow and pandas and compared
+exactly against ``read_run``; refusal to overwrite; an unreadable file."""
 
 from __future__ import annotations
 
@@ -180,21 +180,37 @@ def test_parquet_reads_back_exactly_with_pyarrow(exported):
 
 
 def test_pandas_reads_csv_and_parquet_exactly(exported):
-    pd = pytest.importorskip("pandas")
-    (row, run), *_ = runs_of(exported["csv"])
-    frames = {
-        "csv": pd.read_csv(exported["csv"] / row["file"]),
-        "parquet": pd.read_parquet(exported["parquet"] / row["file"].replace(".csv", ".parquet")),
-    }
-    for fmt, df in frames.items():
-        assert list(df.columns) == list(TICK_FIELDS), fmt
-        for name, want in run.signals.items():
-            got = df[name].to_numpy()
-            if fmt == "csv" and name == "in_window":
-                got = got.astype(bool)  # CSV holds 0/1
-            assert got.dtype == want.dtype, (fmt, name)
-            np.testing.assert_array_equal(got, want)
-    assert len(pd.read_parquet(exported["parquet"] / "index.parquet")) == 6
+    """pandas (in the lock with the 'stats' part) reads every run's CSV and Parquet table and both index tables
+    back bit for bit: the columns in order, the dtypes, every value."""
+    import pandas as pd
+
+    pairs = runs_of(exported["csv"])
+    assert len(pairs) == 6
+    for row, run in pairs:
+        frames = {
+            "csv": pd.read_csv(exported["csv"] / row["file"]),
+            "parquet": pd.read_parquet(exported["parquet"] / row["file"].replace(".csv", ".parquet")),
+        }
+        for fmt, df in frames.items():
+            assert list(df.columns) == list(TICK_FIELDS), fmt
+            assert len(df) == run.n_ticks, fmt
+            for name, want in run.signals.items():
+                got = df[name].to_numpy()
+                if fmt == "csv" and name == "in_window":
+                    assert set(np.unique(got)) <= {0, 1}, fmt
+                    got = got.astype(bool)  # CSV holds 0/1
+                assert got.dtype == want.dtype, (fmt, name, got.dtype)
+                np.testing.assert_array_equal(got, want, err_msg=f"{fmt} {row['file']} {name}")
+                if want.dtype.kind == "f":
+                    assert np.array_equal(got.view(np.int64), want.view(np.int64)), (fmt, name)  # bit for bit
+    index_csv = pd.read_csv(exported["csv"] / "index.csv", keep_default_na=False, dtype=str)
+    index_parquet = pd.read_parquet(exported["parquet"] / "index.parquet")
+    assert list(index_csv.columns) == list(index_parquet.columns) == list(INDEX_COLUMNS)
+    assert index_csv.to_dict("records") == [row for row, _ in pairs]
+    assert list(index_parquet["file"]) == [row["file"].replace(".csv", ".parquet") for row, _ in pairs]
+    assert list(index_parquet["n_ticks"]) == [run.n_ticks for _, run in pairs]
+    assert list(index_parquet["rms_e_deg"]) == [run.end_event["rms_e_deg"] for _, run in pairs]
+    assert list(index_parquet["run_id"]) == [run.metadata["run_id"] for _, run in pairs]
 
 
 def test_index_tables_agree_with_the_runs(exported):
