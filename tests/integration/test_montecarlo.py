@@ -460,13 +460,17 @@ def test_analyze_uses_the_recommended_c_of_a_study(compared, recordings, tmp_pat
     averaged = [n for n in info["notes"] if n.startswith("the study identified averages of 1 run(s)")]
     assert bool(averaged) == (runs != [1]) and all(f"note: {n}" in text for n in info["notes"])
     # --fn picks another level; --c replaces the plan's c values
+    # (the reference study's other level, F_n = 0.3, has a recommended c of its own: 0.35)
     other = next(e for e in rep.recommended["intervals"] if e["f_n"] != best)
-    if other["c"] is not None:
-        argv2 = argv + ["--fn", f"{other['f_n']:g}", "--c", "3", "--no-progress"]
-        assert _analyze(argv2) == 0
-        assert f"selected at c = {other['c']:g}" in capsys.readouterr().out
-        cols = set(_read(out / "conditions.csv")[0])
-        assert {"c3_orders", f"c{other['c']:g}_orders"} <= cols and "c1_orders" not in cols
+    assert other["c"] is not None and other["c"] != entry["c"], rep.recommended["intervals"]
+    argv2 = argv + ["--fn", f"{other['f_n']:g}", "--c", "3", "--no-progress"]
+    assert _analyze(argv2) == 0
+    text2 = capsys.readouterr().out
+    assert f"selected at c = {other['c']:g}: recommended by the Monte Carlo study" in text2, text2
+    assert f"F_n = {other['f_n']:g}" in text2
+    assert json.loads((out / "c_from.json").read_text())["f_n"] == other["f_n"]
+    cols = set(_read(out / "conditions.csv")[0])
+    assert {"c3_orders", f"c{other['c']:g}_orders"} <= cols and "c1_orders" not in cols
 
 
 def test_analyze_c_from_refuses_bad_studies(compared, reference, recordings, tmp_path):
