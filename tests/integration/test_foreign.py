@@ -45,6 +45,18 @@ DISTURBANCE = [2 * math.pi * s["n"] / WINDOW_S for s in PAPER["forcing"]["distur
 SMALL = ArxGrid(n_a=range(1, 4), n_be=range(1, 4), n_ke=range(0, 9), n_bx=range(0, 3), n_kx=range(0, 4))
 
 
+C3_OPERATOR = (0.2899, 0.3662, 0.3168, 11.8858, 0.1406, 0.1767, 0.1223)
+"""K, T_L (s), tau_e (s), omega_nm (rad/s), zeta_nm, K_x, tau_x (s): the paper's Table 4 C3 operator."""
+
+
+def true_h_pe(omega):
+    """The error response the loop below flies, ``K (1 + T_L s) e^{-tau_e s} H_nm(s)`` at `omega` (rad/s),
+    with tau_e as the whole 600 Hz samples it is simulated with."""
+    K, TL, tau_e, wn, zn, _, _ = C3_OPERATOR
+    s = 1j * np.asarray(omega)
+    return K * (1 + TL * s) * np.exp(-round(tau_e * FS_SIM) / FS_SIM * s) * wn**2 / (s**2 + 2 * zn * wn * s + wn**2)
+
+
 def _zoh(num, den, dt):
     A, B, C, _, _ = signal.cont2discrete(signal.tf2ss(num, den), dt, method="zoh")
     return A, B[:, 0], C[0]
@@ -68,7 +80,7 @@ def closed_loop(seed=1, remnant=1.0, kc=10.0):
         * np.sin(2 * np.pi * s["n"] / WINDOW_S * t + s["phase_rad"])
         for s in PAPER["forcing"]["disturbance"]
     )
-    K, TL, tau_e, wn, zn, Kx, tau_x = 0.2899, 0.3662, 0.3168, 11.8858, 0.1406, 0.1767, 0.1223
+    K, TL, tau_e, wn, zn, Kx, tau_x = C3_OPERATOR
     pe = _zoh([K * wn**2 * TL, K * wn**2], [1, 2 * zn * wn, wn**2], dt)
     px = _zoh([Kx * wn**2, 0], [1, 2 * zn * wn, wn**2], dt)
     pc = _zoh([kc], [1, 0, 0], dt)
@@ -225,14 +237,22 @@ def test_cli_analyses_a_csv_at_60_hz_and_a_mat_file_at_120_hz(tmp_path, loop, mc
     group = json.loads((out / "conditions" / "S1_C3.json").read_text())
     assert group["n_runs"] == 2 and group["averaged_at_hz"] == 25.0  # two rates: averaged at 25 Hz
     assert len(group["fc"]["omega"]) == 20 and len(r60["fc"]["omega"]) == 20
-    # FC and ARX agree where the bins are dense (docs/identification.md: <= 2.5 % below 8 rad/s, tiny remnant)
+    # FC and the ARX model at c = 5 against the operator that flew, below 8 rad/s where the bins are dense
+    # (14 bins). Measured, relative error |H/H_true - 1| (median / max, both files): ARX 1.8 % / 2.1 %; FC
+    # 7.4 % / 12.1 %, the remnant's scatter at the bins (the same loop without remnant, at 100 Hz: 0.3 % / 1.0 %, as
+    # docs/identification.md says for a tiny remnant). Bounds: the measured values plus ~1 point.
     from hoexp.reports.figures import _model
 
-    w = np.asarray(r60["fc"]["omega"])
-    h_fc = np.array([complex(*z) for z in r60["fc"]["H_pe"]])
-    h_arx, _ = _model(r60["selected"][2], 25.0).frequency_response(w)
-    low = w < 4.0
-    assert np.median(np.abs(h_fc[low] / h_arx[low] - 1)) < 0.1
+    for r in (r60, r120):
+        w = np.asarray(r["fc"]["omega"])
+        low = w < 8.0
+        assert low.sum() == 14
+        h_fc = np.array([complex(*z) for z in r["fc"]["H_pe"]])
+        h_arx, _ = _model(r["selected"][2], 25.0).frequency_response(w)
+        err_arx = np.abs(h_arx[low] / true_h_pe(w[low]) - 1)
+        err_fc = np.abs(h_fc[low] / true_h_pe(w[low]) - 1)
+        assert np.median(err_arx) < 0.025 and err_arx.max() < 0.03, err_arx
+        assert np.median(err_fc) < 0.085 and err_fc.max() < 0.13, err_fc
 
 
 def test_tables_beside_recordings(tmp_path, loop, mcap_report):
