@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -79,23 +80,25 @@ def _ready(proc: subprocess.Popen, word: str) -> None:
 
 ROGUE = textwrap.dedent(
     """
-    import json, os, sys, threading, time
+    import json, os, socket, sys, threading, time
     import zenoh
     from hoexp.station.transport import MOTION, open_session
     from hoexp.errors import HoexpError
     lab, foreign, seconds = sys.argv[1], sys.argv[2], float(sys.argv[3])
     out = {}
+    with socket.create_connection(("198.18.0.1", 7447), timeout=5):  # the router listens and is reachable:
+        out["port"] = "open"  # what follows is the router refusing, not a missing route or listener
     try:  # a host with a certificate of its own CA
         open_session(config_file=foreign).close(); out["foreign_ca"] = "connected"
     except HoexpError as err:
-        out["foreign_ca"] = "refused"
+        out["foreign_ca"] = str(err)
     cfg = zenoh.Config()  # a host without TLS, straight at the router's port
     cfg.insert_json5("mode", '"client"'); cfg.insert_json5("connect/endpoints", '["tcp/198.18.0.1:7447"]')
     cfg.insert_json5("scouting/multicast/enabled", "false")
     try:
         zenoh.open(cfg).close(); out["plain_tcp"] = "connected"
-    except Exception:
-        out["plain_tcp"] = "refused"
+    except zenoh.ZError as err:
+        out["plain_tcp"] = str(err)
     # A colleague's laptop with a valid viewer certificate: may read, must not move anything.
     s = open_session(config_file=lab)  # reads (a session of its own: zenoh delivers a session's own puts locally)
     w = open_session(config_file=lab)  # writes
@@ -191,7 +194,13 @@ def test_station_across_hosts_with_certificates_and_roles(lab_net, short_plan, t
         procs.append(rogue)
         line = rogue.stdout.readline()
         assert line.startswith("rogue ready"), line + rogue.stderr.read()
-        assert json.loads(line.split(" ", 2)[2]) == {"foreign_ca": "refused", "plain_tcp": "refused"}
+        # Both hosts reach the router's open port and are turned away there (the router's log below says why);
+        # zenoh tells a client only that it could not connect.
+        tried = json.loads(line.split(" ", 2)[2])
+        assert tried["port"] == "open", tried
+        assert "does it accept this certificate?" in tried["foreign_ca"], tried
+        assert "Unable to connect to any of [Single(tls/198.18.0.1:7447)]" in tried["foreign_ca"], tried
+        assert tried["plain_tcp"].startswith("Unable to connect to any of [Single(tcp/198.18.0.1:7447)]"), tried
 
         loop = loop_run(1)
         out, err = loop.communicate(timeout=120)
@@ -219,6 +228,19 @@ def test_station_across_hosts_with_certificates_and_roles(lab_net, short_plan, t
         again = loop_run(2)
         out, err = again.communicate(timeout=60)
         assert again.returncode != 0 and "no motion platform is alive" in err, (out, err)
+        router.terminate()
+        router_log = router.communicate(timeout=20)[0]
+        # The router refused three TLS handshakes, one per attempt: the bare TCP probe (closed at once), the
+        # foreign CA's certificate, and zenoh spoken in plain TCP to the TLS port; and it denied the viewer's keys.
+        refused = re.findall(r"refused a connection: TLS handshake failed \((.*)\) \(\d+ so far\)", router_log)
+        assert set(refused) == {
+            "tls handshake eof.",
+            "received fatal alert: DecryptError.",
+            "received corrupt message of type InvalidContentType.",
+        }, router_log
+        for key in ("motion/setpoint", "platform/state", "recording/closed", "analysis/summary"):
+            assert f"denied Put (ingress) on hoexp/lab/{key} to viewer at tls/198.18.0.5:" in router_log, key
+        assert "denied Liveliness Token (ingress) on hoexp/lab/platform/alive to viewer" in router_log
     finally:
         for proc in procs:
             if proc.poll() is None:
