@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shutil
 import socket
 import subprocess
 import sys
@@ -352,9 +353,23 @@ def _listening_of_group(pgid: int) -> list[str]:
     return [f[1] for f in rows if f[3] == "0A" and f[9] in inodes]
 
 
-@pytest.mark.skipif(not Path("/usr/bin/Xvfb").exists(), reason="needs Xvfb to run the viewer")
+def _vulkan_drivers() -> list[str]:
+    """The Vulkan driver manifests the loader would find (VK_ICD_FILENAMES / VK_DRIVER_FILES, else its
+    standard folders): the viewer renders with Vulkan (on a headless machine: Mesa's lavapipe)."""
+    named = os.environ.get("VK_DRIVER_FILES") or os.environ.get("VK_ICD_FILENAMES")
+    if named:
+        return [f for f in named.split(os.pathsep) if Path(f).is_file()]
+    folders = ("/usr/share/vulkan/icd.d", "/usr/local/share/vulkan/icd.d", "/etc/vulkan/icd.d")
+    return [str(f) for d in folders if Path(d).is_dir() for f in Path(d).glob("*.json")]
+
+
+@pytest.mark.skipif(
+    shutil.which("Xvfb") is None or not _vulkan_drivers(),
+    reason="the viewer needs Xvfb and a Vulkan driver (Mesa's lavapipe: mesa-vulkan-drivers)",
+)
 def test_spawned_viewer_on_loopback_receives_the_run(run_file, tmp_path, monkeypatch):
-    """End to end under Xvfb with software rendering: spawn, send, ask the viewer what it holds."""
+    """End to end under Xvfb with software rendering: spawn, send, ask the viewer what it holds. Where
+    Xvfb and a Vulkan driver are installed, the viewer must start: any failure to spawn fails the test."""
     import os
     import signal
     import time
@@ -375,10 +390,8 @@ def test_spawned_viewer_on_loopback_receives_the_run(run_file, tmp_path, monkeyp
     port = _free_port()
     try:
         time.sleep(1.0)
-        try:
-            url = spawn_viewer(port)
-        except HoexpError as err:
-            pytest.skip(f"the viewer cannot run here: {err}")
+        url = spawn_viewer(port)
+        assert url == f"rerun+http://127.0.0.1:{port}/proxy" and SPAWNED[port].poll() is None
 
         def loopback_only() -> None:  # the viewer's port and any other it opens: 127.0.0.1 only
             listening = _listening_of_group(SPAWNED[port].pid)
