@@ -310,7 +310,7 @@ def test_unknown_format_and_bad_cells_are_named(tmp_path, loop):
 
 
 def test_parquet_without_x_identifies_the_error_response_only(tmp_path, loop):
-    pa = pytest.importorskip("pyarrow")
+    import pyarrow as pa
     import pyarrow.parquet as pq
 
     _, u, e, _ = at(loop, 120.0)

@@ -19,8 +19,6 @@ import yaml
 from hoexp.cli import main
 from tests.conftest import PLANS
 
-pytest.importorskip("pingouin")
-pytest.importorskip("jinja2")
 pytestmark = [pytest.mark.slow, pytest.mark.timeout(2400)]  # five whole sessions first: ~9 min on a busy 2-core machine
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")

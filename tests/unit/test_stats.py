@@ -8,13 +8,12 @@ from __future__ import annotations
 import json
 
 import numpy as np
+import pingouin  # noqa: F401  (in the lock with the 'stats' part: missing is a failure, not a skip)
 import pytest
 from scipy import stats as sps
 
-pytest.importorskip("pingouin")
-
-from hoexp.analysis.stats import rm_anova_critical_c, sentence  # noqa: E402
-from hoexp.reports.stats_report import stats_lines, write_stats  # noqa: E402
+from hoexp.analysis.stats import rm_anova_critical_c, sentence
+from hoexp.reports.stats_report import stats_lines, write_stats
 
 # 8 subjects x 4 conditions: a condition effect, a subject effect and a much larger spread in C3
 # than elsewhere (sphericity violated), fixed numbers so that the test reads as a known data set.
@@ -111,7 +110,10 @@ def test_residual_normality_and_posthoc():
     y = KNOWN
     resid = (y - y.mean(axis=1, keepdims=True) - y.mean(axis=0, keepdims=True) + y.mean()).ravel()
     assert res["normality"]["shapiro_W"] == pytest.approx(sps.shapiro(resid)[0], rel=1e-10)
-    assert res["normality"]["ks_D"] is not None
+    # Lilliefors: the Kolmogorov-Smirnov D of the residuals standardised with their own mean and SD
+    z = (resid - resid.mean()) / resid.std(ddof=1)
+    assert res["normality"]["ks_D"] == pytest.approx(sps.kstest(z, "norm").statistic, rel=1e-10)
+    assert 0 < res["normality"]["ks_p"] <= 1
     pairs = {(r["a"], r["b"]): r for r in res["posthoc"]}
     assert len(pairs) == 6
     r = pairs[("C0", "C1")]

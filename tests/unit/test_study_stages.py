@@ -6,8 +6,6 @@ import json
 import os
 from html import unescape
 
-import pytest
-
 from hoexp.study.stages import STAGE_FILE, clear_stage, recordings_fingerprint, valid_record, write_record
 
 
@@ -51,8 +49,6 @@ def test_the_recordings_fingerprint_sees_added_and_touched_files(tmp_path):
 
 
 def test_the_report_renders_a_folder_with_only_the_statistics(tmp_path):
-    pytest.importorskip("jinja2")
-    pytest.importorskip("pingouin")
     from hoexp.reports.stats_report import write_stats
     from hoexp.study.html import write_report
     from hoexp.study.run import StudyOptions
