@@ -353,4 +353,11 @@ def test_analyze_does_not_take_an_export_for_foreign_tables(session, exported, t
         text = proc.stdout + proc.stderr
         assert proc.returncode != 0 and "Traceback" not in text, text
         assert "no completed measurement runs" in text and "`hoexp export` of" in text, text
-        assert str(session) in text or "the recordings it lists" in text, text
+        for table in tables:  # each named with what it is an export of
+            if table.stem == "index":
+                what = "the recordings it lists"
+            elif fmt == "mat":  # the path is inside the file, in a cell of `recording`
+                what = f"the recording named in {table.name}'s `recording.source`"
+            else:
+                what = str((session / table.relative_to(folder)).with_suffix(".mcap"))
+            assert f"  {table}: a `hoexp export` of {what}: analyse the recording (.mcap) itself" in text, (table, text)
