@@ -90,13 +90,13 @@ def test_killed_session_resumes_at_the_interrupted_run(tmp_path):
     ]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
 
-    def in_progress():  # a file being written, past its first flushed second
+    def in_progress(other_than=None):  # a file being written, past its first flushed second
         deadline = time.monotonic() + 60
         while True:
             assert proc.poll() is None, proc.stdout.read().decode()
             assert time.monotonic() < deadline, "no run started"
             for path in tmp_path.rglob("*.mcap"):
-                if path.stat().st_size > 40_000 and not read_run(path).complete:
+                if path != other_than and path.stat().st_size > 40_000 and not read_run(path).complete:
                     return path
             time.sleep(0.02)
 
@@ -112,7 +112,7 @@ def test_killed_session_resumes_at_the_interrupted_run(tmp_path):
     assert proc.poll() is None, "the session ended before the checks; they test nothing"
     assert refused.returncode != 0 and "still recording" in refused.stderr, refused.stderr
     assert not list(tmp_path.rglob("*.recovered.mcap"))
-    target = in_progress()  # the same file, or the next run's
+    target = in_progress(other_than=first)  # the next run's: `first` is then one recorded earlier
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
     journal = [json.loads(line) for line in (tmp_path / "smoke/1/session.log.jsonl").read_text().splitlines()]
@@ -120,11 +120,17 @@ def test_killed_session_resumes_at_the_interrupted_run(tmp_path):
     killed = read_run(target)
     assert killed.recovered and not killed.complete and killed.n_ticks >= 100  # at least the first flushed second
     before = {p: _digest(p) for p in tmp_path.rglob("*.mcap")}
+    earlier: dict[str, list[str]] = {}  # condition -> its completed runs, training first, as the session lists them
+    for p in sorted(tmp_path.rglob("*.mcap"), key=lambda p: (p.parent.name, not p.stem.startswith("training"), p.stem)):
+        if p != target and read_run(p).complete:
+            earlier.setdefault(p.parent.name, []).append(p.stem)
+    assert first.stem in earlier.get(first.parent.name, []), earlier
 
     lines = []
     headless_session("smoke", "1", str(tmp_path), log=lines.append)
     text = "\n".join(lines)
-    assert "recorded earlier" in text or target.name == "training-01.mcap"
+    for condition, runs in earlier.items():
+        assert f"  {condition} recorded earlier: {', '.join(runs)}" in text, text
     assert f"{target.name} was interrupted" in text
     for p, d in before.items():  # nothing recorded is overwritten
         assert _digest(p) == d
