@@ -404,8 +404,8 @@ def test_recommended_c_written_and_drawn(reference):
     for e in rec["intervals"]:
         assert e["n_realizations"] == {"C0": 4, "C3": 4}
         assert set(e) >= {"lower", "upper", "lower_ci", "upper_ci", "empty", "c", "conservative"}
-        if not e["empty"]:
-            assert e["lower"] <= e["c"] <= e["upper"]
+        # both levels of the reference study have an interval (1.7-18.2 and 0.3-0.4): c lies inside
+        assert e["empty"] is False and e["lower"] <= e["c"] <= e["upper"], e
         # from 4 realizations the Clopper-Pearson upper bound of 0/4 is 60 %: never confidently <= 5 %
         assert e["lower_ci"][1] is None
     assert "recommended c" in rep.text()

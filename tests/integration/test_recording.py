@@ -277,10 +277,9 @@ def test_write_and_read_speed(tmp_path):
 
 
 def _rerun_cli() -> Path:
-    """The rerun CLI next to this Python (the extra `replay`), or skip."""
+    """The rerun CLI next to this Python (rerun-sdk, in the lock with the extra `replay`)."""
     rerun = Path(sys.executable).with_name("rerun")
-    if not rerun.exists():
-        pytest.skip("rerun CLI not installed next to this Python")
+    assert rerun.is_file(), f"{rerun}: the rerun CLI of rerun-sdk (in requirements/lock.txt) is not installed"
     return rerun
 
 
