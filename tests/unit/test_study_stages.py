@@ -6,9 +6,6 @@ import json
 import os
 from html import unescape
 
-import jinja2  # noqa: F401  (the stats extra is in the lock: plain imports, never a skip)
-import pingouin  # noqa: F401
-
 from hoexp.study.stages import STAGE_FILE, clear_stage, recordings_fingerprint, valid_record, write_record
 
 
