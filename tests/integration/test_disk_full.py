@@ -45,7 +45,14 @@ def small_disk(tmp_path):
 
 
 def fill(folder: Path) -> None:
-    """Take every free byte of the filesystem (a colleague's copy, another program's log ...)."""
+    """Take every free byte of the filesystem (a colleague's copy, another program's log ...).
+
+    Only ever the test's own tmpfs: once the fixture has unmounted it (a filler thread that outlived
+    its test), ``folder`` is a plain folder on the machine's disk, and filling that filled the CI
+    machine's disk (seen: 59 GB).
+    """
+    if not os.path.ismount(folder):
+        raise RuntimeError(f"refusing to fill {folder}: it is not the test's tmpfs mount")
     with open(folder / "filler.bin", "wb", buffering=0) as fh:
         chunk = bytes(2**20)
         try:
@@ -114,10 +121,13 @@ def _cmd(root: Path, command: str, clock: str, *more: str) -> list[str]:
 def _fill_when(path_glob, root: Path, delay_s: float) -> threading.Thread:
     def work():
         deadline = time.monotonic() + 60
-        while not list(root.glob(path_glob)) and time.monotonic() < deadline:
+        while not list(root.glob(path_glob)):
+            if time.monotonic() > deadline or not os.path.ismount(root):
+                return  # the file never came (or the test is over): fill nothing
             time.sleep(0.001)
         time.sleep(delay_s)
-        fill(root)
+        if os.path.ismount(root):
+            fill(root)
 
     thread = threading.Thread(target=work, daemon=True)
     thread.start()
