@@ -58,7 +58,7 @@ def readme_install_steps() -> list[str]:
     text = (ROOT / "README.md").read_text(encoding="utf-8")
     (line,) = [ln.strip() for ln in text.splitlines() if ln.startswith("    python3 -m venv") and "pytest" in ln]
     steps = [s.strip() for s in line.split("&&")]
-    assert steps[-1].endswith("-m pytest -q"), steps
+    assert " -m pytest -q" in steps[-1], steps  # the test run itself (with its flags) is not an install step
     return steps[:-1]
 
 
