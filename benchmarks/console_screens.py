@@ -112,7 +112,7 @@ def drive(out: Path, *, recordings: Path | None = None, speed: float = 2.0, anal
             await pilot.pause()
             shot("01-subject-choice")
             await pilot.press("enter")  # subject 1 (C0 then C3)
-            await until(pilot, lambda: app.ctl is not None and app.ctl.platform_alive, 30, "the platform")
+            await until(pilot, lambda: app.ctl is not None and app.ctl.platform_alive, 90, "the platform")
             await pilot.press("d")  # the subject's details
             await pilot.pause()
             for value in ("34", "right", "no flight experience", "vision=corrected", "demo subject"):

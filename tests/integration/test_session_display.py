@@ -72,8 +72,15 @@ def test_one_display_process_serves_two_runs_and_their_recordings_hold_its_frame
         router.put("hoexp/lab/display/values", b"\x00" * 7)
         router.put("hoexp/lab/display/values", b"\x00" * 16 + b"\xff" * 32)
         router.put("hoexp/lab/display/screen", json.dumps({"screen": "break", "seconds": 1, "title": "Break"}))
-        # the break screen, sent last, is drawn (and shot) once the messages before it were handled
-        wait_until(lambda: list(shots.glob("*-break.png")) or display.poll() is not None, 60, "the break screen's shot")
+
+        # the break screen, sent last, is drawn (and shot) once the messages before it were handled; after its
+        # 1 s the display goes back to waiting (shot too)
+        def after_break() -> bool:
+            names = sorted(p.name for p in shots.glob("*.png"))
+            breaks = [n for n in names if n.endswith("-break.png")]
+            return display.poll() is not None or bool(breaks and [n for n in names if n > breaks[-1]])
+
+        wait_until(after_break, 60, "the break screen's shot and the waiting screen after it")
         assert display.poll() is None
     finally:
         display.terminate()
