@@ -40,7 +40,10 @@ from hoexp.sim.signals import TICK_FIELDS, TickSample  # noqa: E402
 
 
 class PerMessageWriter(RunWriter):
-    """RunWriter with the per-message tick path it had before (protobuf + add_message per tick)."""
+    """RunWriter with the per-message tick path it had before (protobuf + add_message per tick).
+
+    Also the reference of ``tests/integration/test_recording_bulk.py``: RunWriter's files equal its files.
+    """
 
     def write_tick(self, sample: TickSample) -> None:
         if self.failure is not None:

@@ -1,9 +1,10 @@
 """The chunk-at-once tick encoding (hoexp.recording._tickbatch) writes what one add_message per tick wrote.
 
-The reference is the writer's former per-message path, kept here: protobuf's own
-``SerializeToString`` of every tick, handed to the mcap package's ``Writer.add_message``. Both
-writers get the same wall clock, so their files must be equal byte for byte (records, chunk and
-message indexes, statistics, summary), and equal on disk after every single call (crash safety).
+The reference is the writer's former per-message path, ``PerMessageWriter`` of
+``benchmarks/bench_recorder.py`` (which times the two writers): protobuf's own ``SerializeToString``
+of every tick, handed to the mcap package's ``Writer.add_message``. Both writers get the same wall
+clock, so their files must be equal byte for byte (records, chunk and message indexes, statistics,
+summary), and equal on disk after every single call (crash safety).
 """
 
 from __future__ import annotations
@@ -12,9 +13,11 @@ import errno
 import io
 import math
 import struct
+import sys
 
 import numpy as np
 import pytest
+from conftest import ROOT
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from mcap.data_stream import RecordBuilder
@@ -32,30 +35,13 @@ from hoexp.recording.schema import TickSampleMsg
 from hoexp.recording.threaded import ThreadedWriter
 from hoexp.sim.signals import TICK_FIELDS, TickSample
 
+sys.path.insert(0, str(ROOT / "benchmarks"))
+from bench_recorder import PerMessageWriter  # noqa: E402
+
 INFO = {"plan_name": "bulk", "subject": "s01", "condition": "C1", "run_id": "run-01", "seed": 3}
 START_NS = 1_767_000_000_123_456_789
 NAN_PAYLOADS = [struct.unpack("<d", raw)[0] for raw in (b"\x01\x00\x00\x00\x00\x00\xf8\xff", b"\x00" * 6 + b"\xf0\x7f")]
 SPECIAL = [0.0, -0.0, math.nan, -math.nan, math.inf, -math.inf, 5e-324, -1.7976931348623157e308, *NAN_PAYLOADS]
-
-
-class ReferenceWriter(RunWriter):
-    """RunWriter with the per-message tick path it had before ticks were encoded per chunk."""
-
-    def write_tick(self, sample: TickSample) -> None:
-        if self.failure is not None:
-            raise self.failure
-        t = sample[1]
-        ns = self.start_time_ns + round(t * 1e9)
-        data = TickSampleMsg(**dict(zip(TICK_FIELDS, sample))).SerializeToString()
-        try:
-            self._add(self._tick_cid, ns, data, ns, self.ticks_written & 0xFFFFFFFF)
-        except OSError as err:
-            raise self._failed(err) from None
-        self.ticks_written += 1
-        self.last_t = t
-        if t >= self._next_flush_t:
-            self._flush_now()
-            self._next_flush_t = t + self.flush_interval_s
 
 
 @pytest.fixture(autouse=True)
@@ -123,7 +109,7 @@ def test_file_equals_the_per_message_path_byte_for_byte(
     ticks = samples(11_000 if flush_interval_s > 1e3 else 2_345)
     kwargs = dict(flush_interval_s=flush_interval_s, compression=compression, chunk_size=chunk_size, threaded=threaded)
     new_sizes = record(RunWriter, tmp_path / "new.mcap", ticks, **kwargs)
-    old_sizes = record(ReferenceWriter, tmp_path / "old.mcap", ticks, **kwargs)
+    old_sizes = record(PerMessageWriter, tmp_path / "old.mcap", ticks, **kwargs)
     if not threaded:  # what is handed to the operating system, after every tick
         assert new_sizes == old_sizes
     assert sum(batches) > len(ticks) * 0.8 and max(batches) >= 12
@@ -158,14 +144,16 @@ def test_file_equals_the_per_message_path_byte_for_byte(
 def test_without_the_bulk_path_every_tick_goes_through_add_message(tmp_path):
     ticks = samples(1_234)
     record(RunWriter, tmp_path / "new.mcap", ticks, bulk=False)
-    record(ReferenceWriter, tmp_path / "old.mcap", ticks)
+    record(PerMessageWriter, tmp_path / "old.mcap", ticks)
     assert (tmp_path / "new.mcap").read_bytes() == (tmp_path / "old.mcap").read_bytes()
 
 
 def test_a_killed_writer_left_what_the_per_message_path_left(tmp_path):
     """Crash model: the bytes on disk while both writers are still open are the same."""
     ticks = samples(777)
-    writers = [cls(tmp_path / f"{cls.__name__}.mcap", INFO, tick_rate_hz=100.0) for cls in (RunWriter, ReferenceWriter)]
+    writers = [
+        cls(tmp_path / f"{cls.__name__}.mcap", INFO, tick_rate_hz=100.0) for cls in (RunWriter, PerMessageWriter)
+    ]
     for i, sample in enumerate(ticks):
         for rec in writers:
             rec.write_tick(sample)
@@ -293,12 +281,12 @@ def test_a_full_disk_leaves_what_the_per_message_path_left(tmp_path, monkeypatch
     ticks = samples(2_345)
     folder = tmp_path / "disk"  # the same path for all (the failure's text names it)
     folder.mkdir()
-    assert run_on_full_disk(ReferenceWriter, folder, ticks, chunk_size)[3] == "None"
+    assert run_on_full_disk(PerMessageWriter, folder, ticks, chunk_size)[3] == "None"
     limit = int((folder / "run.mcap").stat().st_size * fraction)
     (folder / "run.mcap").unlink()
     opened = RunWriter._open_exclusive
     monkeypatch.setattr(RunWriter, "_open_exclusive", lambda self: FullDisk(opened(self), limit))
-    old = run_on_full_disk(ReferenceWriter, folder, ticks, chunk_size)
+    old = run_on_full_disk(PerMessageWriter, folder, ticks, chunk_size)
     (folder / "run.mcap").unlink()
     new = run_on_full_disk(RunWriter, folder, ticks, chunk_size)
     assert new[:5] == old[:5] and new[5] == old[5]
