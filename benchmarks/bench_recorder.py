@@ -33,6 +33,8 @@ from pathlib import Path
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 
+from bench_mcap_layout import realistic_samples  # noqa: E402 - the module beside this one
+
 import hoexp.recording.writer as writer_module  # noqa: E402
 from hoexp.recording.schema import TickSampleMsg  # noqa: E402
 from hoexp.recording.writer import RunWriter  # noqa: E402
@@ -60,27 +62,6 @@ class PerMessageWriter(RunWriter):
         if t >= self._next_flush_t:
             self._flush_now()
             self._next_flush_t = t + self.flush_interval_s
-
-
-def realistic_samples(plan_name: str, condition: str) -> list[TickSample]:
-    """One fast-clock run of the simulated pilot, read back from its file (plain Python values)."""
-    from hoexp.experiment.run import RunSpec, execute_run
-    from hoexp.plan import load_plan, plan_sha256, resolve_plan_path
-    from hoexp.recording import read_run
-    from hoexp.sim.closed_loop import remnant_gain
-    from hoexp.sim.platform import PlatformModel
-    from hoexp.sim.sources import ModelPilotSource
-
-    path = resolve_plan_path(plan_name)
-    plan = load_plan(path)
-    spec = RunSpec(plan, path.read_text(), plan_sha256(path), "1", condition, "measurement", 1)
-    source = ModelPilotSource(plan, condition, k_n=remnant_gain(plan, condition, 0.15))
-    with tempfile.TemporaryDirectory() as tmp:
-        out = Path(tmp) / "run.mcap"
-        execute_run(spec, out, source, PlatformModel(plan.platform, plan.timing.dt_s))
-        s = read_run(out).signals
-    columns = [s[name].tolist() for name in TICK_FIELDS]
-    return [TickSample(*values) for values in zip(*columns)]
 
 
 def record(cls, path: Path, samples: list[TickSample]) -> float:
