@@ -108,11 +108,20 @@ class _Page:
         )
 
 
-def _pivot(rows, row_key, col_key, value_key):
-    cols = sorted({r[col_key] for r in rows})
-    keys = sorted({r[row_key] for r in rows}, key=lambda s: (len(s), s))
-    cell = {(r[row_key], r[col_key]): r[value_key] for r in rows}
-    return cols, [[k] + [cell.get((k, c), "") for c in cols] for k in keys]
+def _pivot_table(page, section, tid, title, records, row_key, col_key, value_key, source, caption="", head=str):
+    """A table of `records` (dicts): a row per `row_key` value (shorter first, then by text), a column
+    per `col_key` value (sorted; headed ``head(value)``, after `row_key`), `value_key` in each cell
+    ('' where no record)."""
+    cols = sorted({r[col_key] for r in records})
+    keys = sorted({r[row_key] for r in records}, key=lambda s: (len(s), s))
+    cell = {(r[row_key], r[col_key]): r[value_key] for r in records}
+    rows = [[k] + [cell.get((k, c), "") for c in cols] for k in keys]
+    page.table(section, tid, title, [row_key, *(head(c) for c in cols)], rows, source, caption)
+
+
+def _every_row(page, section, tid, title, records, columns, source) -> None:
+    """A large (folded) table of all `records` (dicts), the values of `columns` in that order."""
+    page.table(section, tid, title, columns, [[r[c] for c in columns] for r in records], source, large=True)
 
 
 def _analysis(page: _Page, folder: Path) -> dict:
@@ -127,23 +136,27 @@ def _analysis(page: _Page, folder: Path) -> dict:
     cond = _read_csv(folder / "conditions.csv")
     info: dict = dict(n_subjects=len({r["subject"] for r in cond}), conditions=sorted({r["condition"] for r in cond}))
     if cond:
-        cols, rows = _pivot(cond, "subject", "condition", "critical_c")
-        page.table(
+        _pivot_table(
+            page,
             "analysis",
             "critical-c",
             "Critical c per subject and condition (run averages)",
-            ["subject", *cols],
-            rows,
+            cond,
+            "subject",
+            "condition",
+            "critical_c",
             folder / "conditions.csv",
             "the smallest c above which no selected model has an output response; inf: one at every c",
         )
-        cols, rows = _pivot(cond, "subject", "condition", "n_runs")
-        page.table(
+        _pivot_table(
+            page,
             "methods",
             "runs-per-cell",
             "Measurement runs per subject and condition",
-            ["subject", *cols],
-            rows,
+            cond,
+            "subject",
+            "condition",
+            "n_runs",
             folder / "conditions.csv",
         )
         info["runs"] = sum(int(r["n_runs"] or 0) for r in cond)
@@ -188,16 +201,7 @@ def _analysis(page: _Page, folder: Path) -> dict:
         )
     runs = _read_csv(folder / "runs.csv")
     if runs:
-        cols = list(runs[0])
-        page.table(
-            "analysis",
-            "runs",
-            "Every measurement run",
-            cols,
-            [[r[c] for c in cols] for r in runs],
-            folder / "runs.csv",
-            large=True,
-        )
+        _every_row(page, "analysis", "runs", "Every measurement run", runs, list(runs[0]), folder / "runs.csv")
         info["n_models"] = None
     first = next(iter(sorted((folder / "runs").glob("*.json"))), None)
     if first is not None:
@@ -235,15 +239,7 @@ def _fit(page: _Page, folder: Path) -> dict:
     fits = _read_csv(folder / "fits.csv")
     if fits:
         cols = ["subject", "condition", "run"] + [k for k in PARAM_LABELS if k in fits[0]] + ["vaf"]
-        page.table(
-            "fit",
-            "fits",
-            "Every fit (run and run average)",
-            cols,
-            [[r[c] for c in cols] for r in fits],
-            folder / "fits.csv",
-            large=True,
-        )
+        _every_row(page, "fit", "fits", "Every fit (run and run average)", fits, cols, folder / "fits.csv")
     return dict(n_fits=len(fits), fitted_plan=(folder / "fitted_plan.yaml").is_file())
 
 
@@ -260,14 +256,17 @@ def _montecarlo(page: _Page, folder: Path | None) -> dict:
     if r2:
         for r in r2:
             r["cell"] = f"{_num(r['r2'], 3)}{' *' if r.get('best') in ('1', 'True', 'true') else ''}"
-        cols, rows = _pivot(r2, "condition", "f_n", "cell")
-        page.table(
+        _pivot_table(
+            page,
             "montecarlo",
             "table5",
             "Table 5: r² of simulation vs experiment per condition and F_n (* best)",
-            ["condition", *(f"F_n = {c}" for c in cols)],
-            rows,
+            r2,
+            "condition",
+            "f_n",
+            "cell",
             folder / "r2.csv",
+            head=lambda c: f"F_n = {c}",
         )
     rec = _read_json(folder / "recommended_c.json") or {}
     if rec.get("intervals"):
