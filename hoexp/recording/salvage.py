@@ -14,6 +14,9 @@ writing ticks, and :func:`seal` turns the file into a complete, readable MCAP fi
 The result reads with :func:`hoexp.recording.read_run` as a finished run with the events that say
 why it stopped; seeking readers fall back to reading it front to back (it has no summary). If even
 that fails, the file is left cut at the clean boundary: :func:`hoexp.recording.recover` rebuilds it.
+
+:class:`SalvagingClose`, the base class of :class:`~hoexp.recording.RunWriter`, is that path: the first
+failed write remembered, ``close()`` (footer, or :func:`seal`) and the ``run_end`` corrected.
 """
 
 from __future__ import annotations
@@ -25,10 +28,10 @@ from pathlib import Path
 from mcap.data_stream import RecordBuilder
 from mcap.records import DataEnd, Footer, Message
 
-from hoexp.errors import RecordingFault
+from hoexp.errors import RecordingError, RecordingFault
 from hoexp.recording.scan import MAGIC
 
-__all__ = ["RESERVE_BYTES", "Reserve", "seal"]
+__all__ = ["RESERVE_BYTES", "Reserve", "SalvagingClose", "seal"]
 
 RESERVE_BYTES = 256 * 1024
 """Room kept free beside each recording for closing it after a disk-full error."""
@@ -82,3 +85,77 @@ def seal(path: Path, good_bytes: int, tail: list[Message]) -> str:
             f"({err.strerror or err}): `hoexp recover {path}` rebuilds it"
         )
     return f"kept the first {good_bytes} bytes (whole chunks) and closed the file with {len(tail)} event(s)"
+
+
+class SalvagingClose:
+    """The failure and closing half of :class:`~hoexp.recording.RunWriter` (its base class).
+
+    The writer sets up what these methods use: ``path``, ``failure``, ``salvage``, ``last_t``,
+    ``ticks_kept``, ``write_event``, and ``_closed``, ``_file``, ``_writer`` (the mcap writer),
+    ``_ticks`` (its tick batch), ``_reserve`` (a :class:`Reserve`), ``_good_bytes`` (the file's
+    length at the last good flush), ``_since_flush`` (the event messages since) and ``_end`` (the
+    last ``run_end``'s details with its ``t_s``).
+    """
+
+    path: Path
+    failure: RecordingError | None
+    salvage: str
+
+    def _failed(self, err: OSError) -> RecordingError:
+        """Remember the first failed write: from now on no tick is written, events wait for close()."""
+        if self.failure is None:
+            at = "before the first tick" if self.last_t is None else f"after t = {self.last_t:.2f} s"
+            self.failure = RecordingFault(
+                f"cannot write recording {self.path}: {err.strerror or err} (the recording stopped {at})"
+            )
+        return self.failure
+
+    @property
+    def closed(self) -> bool:
+        """True once :meth:`close` has run."""
+        return self._closed
+
+    def close(self) -> None:
+        """Write the summary and footer, sync the file to disk and close it (idempotent).
+
+        After a failed write the file is sealed instead (:func:`seal`) and :attr:`salvage` says how;
+        nothing is raised (the failure was raised by the write).
+        """
+        if self._closed:
+            return
+        self._closed = True
+        if self.failure is None:
+            try:
+                self._ticks.drain()
+                self._writer.finish()
+                self._file.flush()
+                os.fsync(self._file.fileno())
+            except OSError as err:
+                self._failed(err)
+        try:
+            self._file.close()
+        except OSError as err:
+            self._failed(err)
+        self._reserve.release()
+        if self.failure is not None:
+            self._correct_run_end()
+            self.salvage = seal(self.path, self._good_bytes, self._since_flush)
+
+    def _correct_run_end(self) -> None:
+        """A write that failed after the run ended (its ``run_end`` flush, the footer, the writer
+        thread's last ticks) must not leave a run recorded as completed with ticks missing:
+        append a ``fault`` and a ``run_end`` that say so (the reader takes the last ``run_end``)."""
+        end = self._end
+        if end is None or str(end.get("reason", "")).startswith("recording failed"):
+            return  # no end written (the file reads as cut short), or the run already says why
+        self._closed = False  # the two events only join the sealed tail
+        try:
+            reason = f"recording failed: {self.failure}"
+            if end.get("status") not in (None, "completed") and end.get("reason"):
+                reason = f"{end['reason']}; {reason}"
+            t_s = end.pop("t_s")
+            status = "aborted" if end.get("status") == "aborted" else "invalid"
+            self.write_event(t_s, "fault", level="ERROR", reason=reason, ticks_kept=self.ticks_kept)
+            self.write_event(t_s, "run_end", **{**end, "status": status, "reason": reason, "ticks": self.ticks_kept})
+        finally:
+            self._closed = True

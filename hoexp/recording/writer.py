@@ -45,7 +45,7 @@ from mcap.writer import CompressionType, Writer
 from hoexp import __version__
 from hoexp.errors import RecordingError, RecordingFault
 from hoexp.recording._tickbatch import ROW, TickBatch
-from hoexp.recording.salvage import Reserve, seal
+from hoexp.recording.salvage import Reserve, SalvagingClose
 from hoexp.recording.schema import (
     DISPLAY_FRAME_SCHEMA,
     LEVELS,
@@ -69,7 +69,7 @@ __all__ = ["RunWriter"]
 _COMPRESSION = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
 
 
-class RunWriter:
+class RunWriter(SalvagingClose):
     """Record one run to a new MCAP file.
 
     Parameters
@@ -372,66 +372,7 @@ class RunWriter:
         self.ticks_kept = self.ticks_written
         self._since_flush.clear()
 
-    def _failed(self, err: OSError) -> RecordingError:
-        """Remember the first failed write: from now on no tick is written, events wait for close()."""
-        if self.failure is None:
-            at = "before the first tick" if self.last_t is None else f"after t = {self.last_t:.2f} s"
-            self.failure = RecordingFault(
-                f"cannot write recording {self.path}: {err.strerror or err} (the recording stopped {at})"
-            )
-        return self.failure
-
-    # -- closing ---------------------------------------------------------------------------
-    @property
-    def closed(self) -> bool:
-        """True once :meth:`close` has run."""
-        return self._closed
-
-    def close(self) -> None:
-        """Write the summary and footer, sync the file to disk and close it (idempotent).
-
-        After a failed write the file is sealed instead (:func:`hoexp.recording.salvage.seal`) and
-        :attr:`salvage` says how; nothing is raised (the failure was raised by the write).
-        """
-        if self._closed:
-            return
-        self._closed = True
-        if self.failure is None:
-            try:
-                self._ticks.drain()
-                self._writer.finish()
-                self._file.flush()
-                os.fsync(self._file.fileno())
-            except OSError as err:
-                self._failed(err)
-        try:
-            self._file.close()
-        except OSError as err:
-            self._failed(err)
-        self._reserve.release()
-        if self.failure is not None:
-            self._correct_run_end()
-            self.salvage = seal(self.path, self._good_bytes, self._since_flush)
-
-    def _correct_run_end(self) -> None:
-        """A write that failed after the run ended (its ``run_end`` flush, the footer, the writer
-        thread's last ticks) must not leave a run recorded as completed with ticks missing:
-        append a ``fault`` and a ``run_end`` that say so (the reader takes the last ``run_end``)."""
-        end = self._end
-        if end is None or str(end.get("reason", "")).startswith("recording failed"):
-            return  # no end written (the file reads as cut short), or the run already says why
-        self._closed = False  # the two events only join the sealed tail
-        try:
-            reason = f"recording failed: {self.failure}"
-            if end.get("status") not in (None, "completed") and end.get("reason"):
-                reason = f"{end['reason']}; {reason}"
-            t_s = end.pop("t_s")
-            status = "aborted" if end.get("status") == "aborted" else "invalid"
-            self.write_event(t_s, "fault", level="ERROR", reason=reason, ticks_kept=self.ticks_kept)
-            self.write_event(t_s, "run_end", **{**end, "status": status, "reason": reason, "ticks": self.ticks_kept})
-        finally:
-            self._closed = True
-
+    # -- closing: close(), closed and _failed() come from SalvagingClose (hoexp.recording.salvage)
     def __enter__(self) -> RunWriter:
         return self
 
