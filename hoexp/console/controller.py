@@ -3,9 +3,10 @@ platform as processes.
 
 :class:`ConsoleController` holds the logic (tested without a terminal): it starts the
 platform stand-in, asks :func:`~hoexp.experiment.session.session_progress` for the next run,
-starts a loop process (``hoexp run``) for it, follows its live status (with the e trace) and
-the analysis service over zenoh, keeps the session's time estimate and break schedule, and
-journals every operator action, with its reason, in the subject's ``session.log.jsonl``.
+starts a loop process (``hoexp run``, :mod:`hoexp.console.runs`) for it, follows its live
+status (with the e trace) and the analysis service over zenoh, keeps the session's time
+estimate and break schedule, and journals every operator action, with its reason, in the
+subject's ``session.log.jsonl``.
 A run is stopped motion first and asked about afterwards (:mod:`hoexp.console.stopping`).
 ``--auto`` runs the whole session non-interactively; otherwise :mod:`hoexp.console.tui` shows
 it in a Textual terminal UI.
@@ -13,8 +14,6 @@ it in a Textual terminal UI.
 
 from __future__ import annotations
 
-import json
-import math
 import os
 import subprocess
 import sys
@@ -24,10 +23,10 @@ from pathlib import Path
 from hoexp.console import estimate as est
 from hoexp.console import journal as jr
 from hoexp.console import keeper as kp
-from hoexp.console import stopping, views
+from hoexp.console import runs, stopping, views
 from hoexp.console.auto import run_auto
 from hoexp.console.live import Health, check_analysis, check_status
-from hoexp.errors import ExitStatus, FaultError, HoexpError
+from hoexp.errors import HoexpError
 from hoexp.experiment.run import parse_run_id, run_id
 from hoexp.experiment.session import NextRun, check_reason, journal, scan_condition, session_progress, skip_slot
 from hoexp.plan import Plan
@@ -208,53 +207,8 @@ class ConsoleController:
         return session_progress(self.plan, self.subject, self.recordings, self.log, recover_killed=not self.running)
 
     def start_run(self, nxt: NextRun, action: str = "start", reason: str = "") -> None:
-        if self.running:
-            raise HoexpError(f"run {self.current.run_id} is still going; abort it first")
-        if self.ended is not None:
-            raise HoexpError(f"the session was ended ({self.ended or 'no reason given'}); open it again to go on")
-        if (refused := kp.motion_refusal(self, nxt)) is not None:
-            journal(self.session_dir, f"operator_{action}_refused", condition=nxt.condition, run_id=nxt.run_id)
-            raise HoexpError(refused)
-        extra = {"reason": check_reason(reason)} if action != "start" or reason else {}
-        journal(
-            self.session_dir, f"operator_{action}", condition=nxt.condition, run_id=nxt.run_id, why=nxt.why, **extra
-        )
-        cmd = self._hoexp(
-            "run",
-            str(self.plan_path),
-            "--subject",
-            self.subject,
-            "--recordings",
-            str(self.recordings),
-            "--condition",
-            nxt.condition,
-            "--kind",
-            nxt.kind,
-            "--index",
-            str(nxt.index),
-            "--attempt",
-            str(nxt.attempt),
-            "--reason-from-stdin",
-            *self.loop_args,
-        )
-        self.current, self.trace, self.stopping = nxt, [], None
-        self.status = {"state": "starting", "run_id": nxt.run_id, "condition": nxt.condition, "t": 0.0}
-        self.break_until = None
-        pass_fds, env = self.lock.pass_to_child()
-        env.update(kp.CHILD_ENV)
-        self._run_started = time.monotonic()
-        self.loop_proc = subprocess.Popen(
-            cmd,
-            stdin=subprocess.PIPE,
-            stdout=subprocess.PIPE,
-            stderr=subprocess.PIPE,
-            text=True,
-            start_new_session=True,
-            pass_fds=pass_fds,
-            env=env,
-        )
-        # Kept apart, so that communicate() does not close it: its end of file means "console gone".
-        self.reason_pipe, self.loop_proc.stdin = self.loop_proc.stdin, None
+        """Start the loop process of `nxt` (:func:`hoexp.console.runs.start_run`)."""
+        runs.start_run(self, nxt, action, reason)
 
     @property
     def running(self) -> bool:
@@ -310,51 +264,9 @@ class ConsoleController:
         )
 
     def wait_run(self) -> dict:
-        """Wait for the loop process; its result (an abort during its start-up is an abort too)."""
-        out, err = self.loop_proc.communicate()
-        wall_s = time.monotonic() - self._run_started
-        line = next((ln for ln in reversed(out.splitlines()) if ln.startswith("{")), None)
-        nxt, aborted = self.current, self.stopping is not None
-        code = self.loop_proc.returncode
-        stopping.close_pipe(self)
-        if line is None and not aborted:  # with an abort pending, any end without a result is that abort
-            msg = (err.strip().splitlines() or ["no output"])[-1]
-            self.last, self.status = None, {"state": "idle"}
-            refused = code in (ExitStatus.USAGE, ExitStatus.REFUSED)
-            journal(
-                self.session_dir,
-                "run_refused" if refused else "run_failed",
-                run_id=nxt.run_id,
-                exit_status=code,
-                error=msg,
-                recorded=(
-                    run_folder(self.recordings, self.plan.name, self.subject, nxt.condition) / f"{nxt.run_id}.mcap"
-                ).exists(),
-            )
-            error = HoexpError if refused else FaultError
-            raise error(f"the loop process for {nxt.run_id} {'refused' if refused else 'failed'} (exit {code}): {msg}")
-        if line is None:  # SIGTERM before the run began: nothing recorded
-            res = dict(run_id=nxt.run_id, condition=nxt.condition, run_kind=nxt.kind, status="aborted")
-            res.update(rms_e_deg=math.nan, reason="before the run began")
-        else:
-            try:
-                res = json.loads(line)
-                res["status"], res["run_id"], res["condition"]  # noqa: B018  (the fields used below)
-            except (ValueError, KeyError, TypeError) as exc:
-                self.last, self.status = None, {"state": "idle"}
-                raise FaultError(f"the loop process for {nxt.run_id} printed a bad result line ({exc})") from None
-            if res.get("status") == "completed" and math.isfinite(self.speed):
-                self.overheads_s.append(wall_s - self.duration_s / self.speed)
-        stopping.settle(self, res, recorded=line is not None)
-        self.last, self.status = res, {"state": "idle", "last": res}
-        self.runs_since_break += 1
-        journal(
-            self.session_dir,
-            "run_end",
-            **{k: res.get(k) for k in ("run_id", "condition", "status", "rms_e_deg", "reason")},
-            exit_status=self.loop_proc.returncode,
-        )
-        return res
+        """Wait for the loop process; its result (an abort during its start-up is an abort too;
+        :func:`hoexp.console.runs.wait_run`)."""
+        return runs.wait_run(self)
 
     # -- breaks, notes, details --------------------------------------------------------------
     @property
