@@ -8,6 +8,11 @@ tables; code never repeats them.
 
 :func:`load_plan` (in :mod:`hoexp.plan_loader`, re-exported here) turns any problem into one :class:`hoexp.errors.PlanError` whose message
 names the file, the field, the bad value and what is allowed.
+
+Sections with modules of their own: :mod:`hoexp.plan.analysis_settings` (``analysis``; its
+names are re-exported here), :mod:`hoexp.plan.quality` (``quality``), :mod:`hoexp.plan.window`
+(``display.window``). :mod:`hoexp.plan.fields` holds the strict base model and the bounded
+field types the sections share.
 """
 
 from __future__ import annotations
@@ -15,32 +20,19 @@ from __future__ import annotations
 import math
 from typing import Annotated, Literal
 
-from pydantic import AliasChoices, BaseModel, ConfigDict, Field, model_validator
+from pydantic import AliasChoices, Field, model_validator
 
 from hoexp.errors import PlanError
+from hoexp.plan.analysis_settings import MAX_GRID_MODELS, MAX_ORDER, Analysis, AnalysisGrid, Range  # noqa: F401 (re-exported)
 from hoexp.plan.design import latin_square_problems, williams_design
-from hoexp.plan.names import SAFE_NAME
+from hoexp.plan.fields import FiniteFloat, NonNegFloat, PositiveFloat, SafeName, _Strict
 from hoexp.plan.quality import QualityLimits
 from hoexp.plan.window import WindowSettings
 
-"""Names that become folder names (plan, subject, condition): no separators, no dots first."""
-
-SafeName = Annotated[str, Field(pattern=SAFE_NAME.pattern)]
 MAX_SINES = 50
 """Sinusoids per forcing function (the paper uses 10)."""
 MAX_RUNS = 50
 """Training or measurement runs per condition (the paper: about 10 in all)."""
-MAX_ORDER = 30
-"""Highest ARX order or delay in a grid (the paper's grid goes to 12)."""
-MAX_GRID_MODELS = 1_000_000
-"""ARX models per identification (the paper's grid: 43,680)."""
-PositiveFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
-NonNegFloat = Annotated[float, Field(ge=0, allow_inf_nan=False)]
-FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
-
-
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
 
 
 class Motion(_Strict):
@@ -280,64 +272,6 @@ class SimulatedPilot(_Strict):
     def added_tau_x_s(self, name: str, condition: Condition, platform: Platform) -> float:
         """The delay the pilot itself adds on its output response, s: tau_x minus the path's delay."""
         return self.parameters[name].tau_x_s - self.motion_path_delay_s(condition, platform)
-
-
-class Range(_Strict):
-    """An inclusive integer range [low, high]."""
-
-    low: Annotated[int, Field(ge=0, le=MAX_ORDER, strict=True)]
-    high: Annotated[int, Field(ge=0, le=MAX_ORDER, strict=True)]
-
-    @model_validator(mode="before")
-    @classmethod
-    def _from_pair(cls, value):
-        if isinstance(value, (list, tuple)) and len(value) == 2:
-            return {"low": value[0], "high": value[1]}
-        return value
-
-    @model_validator(mode="after")
-    def _ordered(self) -> Range:
-        if self.high < self.low:
-            raise ValueError(f"high = {self.high} must be >= low = {self.low}")
-        return self
-
-
-class AnalysisGrid(_Strict):
-    """ARX order grid (paper Fig. 4): inclusive ranges of each order."""
-
-    n_a: Range = Range(low=1, high=7)
-    n_be: Range = Range(low=1, high=8)
-    n_ke: Range = Range(low=0, high=12)
-    n_bx: Range = Range(low=0, high=5)
-    n_kx: Range = Range(low=0, high=9)
-
-    @model_validator(mode="after")
-    def _bounded(self) -> AnalysisGrid:
-        size = math.prod(r.high - r.low + 1 for r in (self.n_a, self.n_be, self.n_ke, self.n_bx, self.n_kx))
-        if size > MAX_GRID_MODELS:
-            raise ValueError(
-                f"the grid has {size:,} order combinations; at most {MAX_GRID_MODELS:,} are allowed "
-                "(the paper's grid has 43,680 models)"
-            )
-        return self
-
-
-class Analysis(_Strict):
-    resample_hz: Annotated[float, Field(gt=0, le=250, allow_inf_nan=False)] = 25.0
-    grid: AnalysisGrid = AnalysisGrid()
-    c_values: Annotated[list[PositiveFloat], Field(min_length=1, max_length=100)] = [
-        1.0,
-        3.0,
-        5.0,
-        10.0,
-        20.0,
-        30.0,
-        50.0,
-    ]
-    """The penalties c at which reports tabulate the selected model (the full sweep is always kept)."""
-    report_c: PositiveFloat = 5.0
-    """The c at which one-line summaries (``hoexp demo``) state the selected model; the paper's
-    optimal range is 3 < c < 10."""
 
 
 class DisplaySettings(_Strict):
