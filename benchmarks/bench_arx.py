@@ -42,6 +42,20 @@ stores; non-contiguous 2-D views or a flat buffer with computed offsets do not v
 all, 1.7-2.9x slower); taps oldest first with the error fused into the ``a_1`` pass, 1.03x
 slower (V within 6e-14); holding 4 models' history in scalars with time innermost: LLVM does
 not SLP-vectorise it (scalar FMAs only), so register-resident history needs explicit SIMD.
+
+Third session on it (2026-12-22, seventh session), quiet machine, ``taskset -c 1 ... --repeat 15
+--warm-cache``: 190.8 / 187.9 ms before, **181.6 / 174.4 ms** after the recursion computes four
+samples per pass with each model's 7 past outputs and coefficients in registers, taps oldest
+first in two partial sums (``_kernels._recursion_4``; V within 1.1e-13 relative of the old kernel,
+identical selections at 601 values of c on three datasets). Split of the simulation
+(``/tmp``-scratch kernels, loaded): GEMM + error sum ~80 ms, old recursion ~55 ms, new ~40 ms.
+Tried without gain: the same kernel specialised per ``n_a`` class (closures with a constant tap
+count; LLVM vectorises the model loop only over ``range(M)`` on row views, not over a class's
+``range(lo, hi)``; on sliced views it vectorises but 40-model classes leave most work to the scalar
+remainder: 1.2x slower); the FIR part fused into the same pass (13 coefficient rows and 52 inputs:
+too many pointers for LLVM's runtime alias checks, not vectorised). What is left for <= 0.1 s is
+explicit SIMD (an llvmlite-level kernel or a compiled extension) for both the FIR and the recursion
+without the 42 % zero padding of the FIR part.
 """
 
 from __future__ import annotations

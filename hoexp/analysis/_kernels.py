@@ -182,13 +182,70 @@ def schur_cohn_stable(a, n_a):
     return out
 
 
+_TAPS = 7  # the register-blocked recursion holds 7 taps (the paper grid's largest n_a)
+_ROWS = 4  # outputs per model computed from registers in one pass
+
+
+@njit(cache=True, fastmath={"contract"})
+def _recursion_4(a, buf, r, err, t0, k0, u):
+    """Four outputs ``buf[r .. r+3]`` of every model from the 7 outputs before them, in place.
+
+    Vectorised over models; each model's 7 past outputs and coefficients stay in registers for
+    the four steps. The taps are summed oldest first in two partial sums, so only the last
+    product waits for the newest output (the dependency chain of one step is one FMA, not 7).
+    Rows of ``a`` beyond a model's ``n_a`` are zero. Adds ``(y - u)^2`` of samples ``>= k0``
+    (sample ``t0`` is row ``r``) to ``err``.
+    """
+    a1, a2, a3, a4, a5, a6, a7 = a[0], a[1], a[2], a[3], a[4], a[5], a[6]
+    b7, b6, b5, b4 = buf[r - 7], buf[r - 6], buf[r - 5], buf[r - 4]
+    b3, b2, b1 = buf[r - 3], buf[r - 2], buf[r - 1]
+    f0, f1, f2, f3 = buf[r], buf[r + 1], buf[r + 2], buf[r + 3]
+    e0, e1, e2, e3 = t0 >= k0, t0 + 1 >= k0, t0 + 2 >= k0, t0 + 3 >= k0
+    u0, u1, u2, u3 = u[t0], u[t0 + 1], u[t0 + 2], u[t0 + 3]
+    for m in range(buf.shape[1]):
+        y1, y2, y3, y4, y5, y6, y7 = b1[m], b2[m], b3[m], b4[m], b5[m], b6[m], b7[m]
+        c1, c2, c3, c4, c5, c6, c7 = a1[m], a2[m], a3[m], a4[m], a5[m], a6[m], a7[m]
+        y = (f0[m] - c7 * y7 - c6 * y6 - c5 * y5) - (c4 * y4 + c3 * y3 + c2 * y2) - c1 * y1
+        z = (f1[m] - c7 * y6 - c6 * y5 - c5 * y4) - (c4 * y3 + c3 * y2 + c2 * y1) - c1 * y
+        w = (f2[m] - c7 * y5 - c6 * y4 - c5 * y3) - (c4 * y2 + c3 * y1 + c2 * y) - c1 * z
+        v = (f3[m] - c7 * y4 - c6 * y3 - c5 * y2) - (c4 * y1 + c3 * y + c2 * z) - c1 * w
+        f0[m], f1[m], f2[m], f3[m] = y, z, w, v
+        s = err[m]
+        if e0:
+            s += (y - u0) * (y - u0)
+        if e1:
+            s += (z - u1) * (z - u1)
+        if e2:
+            s += (w - u2) * (w - u2)
+        if e3:
+            s += (v - u3) * (v - u3)
+        err[m] = s
+
+
+@njit(cache=True, fastmath={"contract"})
+def _recursion_1(a, cnt, buf, r, err, t0, k0, u):
+    """One output row ``buf[r]`` (any number of taps ``a.shape[0]``), oldest tap first."""
+    yk = buf[r]
+    for i in range(a.shape[0] - 1, -1, -1):
+        ai = a[i]
+        yp = buf[r - 1 - i]
+        for m in range(cnt[i]):
+            yk[m] -= ai[m] * yp[m]
+    if t0 >= k0:
+        uk = u[t0]
+        for m in range(buf.shape[1]):
+            d = yk[m] - uk
+            err[m] += d * d
+
+
 @njit(cache=True, fastmath={"contract"})
 def simulate_group(phi, coef, a, cnt, u, k0, block, err):
     """Output-error simulation of a group of models that share their FIR regressors.
 
     ``y(k) = phi(k) @ coef - sum_i a_i y(k-i)``, zero initial conditions, evaluated in time
     blocks: one matrix product gives the FIR part of all models for ``block`` samples, then the
-    all-pole recursion runs over them, vectorised over models.
+    all-pole recursion runs over them, vectorised over models (four samples per pass from
+    registers when ``a`` has 7 rows, :func:`_recursion_4`; else one sample per pass).
 
     Parameters
     ----------
@@ -215,21 +272,17 @@ def simulate_group(phi, coef, a, cnt, u, k0, block, err):
     buf = np.zeros((H + block, M))
     for m in range(M):
         err[m] = 0.0
+    rows = _ROWS if H == _TAPS else T + 1
     for s in range(0, T, block):
         nb = min(block, T - s)
         np.dot(phi[s : s + nb], coef, buf[H : H + nb])
-        for r in range(H, H + nb):
-            yk = buf[r]
-            for i in range(H):
-                ai = a[i]
-                yp = buf[r - 1 - i]
-                for m in range(cnt[i]):
-                    yk[m] -= ai[m] * yp[m]
-            if s + r - H >= k0:
-                uk = u[s + r - H]
-                for m in range(M):
-                    d = yk[m] - uk
-                    err[m] += d * d
+        r = H
+        while r + rows <= H + nb:
+            _recursion_4(a, buf, r, err, s + r - H, k0, u)
+            r += rows
+        while r < H + nb:
+            _recursion_1(a, cnt, buf, r, err, s + r - H, k0, u)
+            r += 1
         # keep the last H outputs as history of the next block
         for i in range(H):
             for m in range(M):
@@ -278,8 +331,9 @@ def simulate_all(lag_e, lag_x, starts, n_ke, n_kx, with_x, a, b_e, b_x, n_a, u, 
                 coef[j, m] = b_e[s + m, j]
             for j in range(k - nbe):
                 coef[nbe + j, m] = b_x[s + m, j]
-        ag = np.empty((na, M))
-        cnt = np.zeros(na, dtype=np.int64)
+        # at least _TAPS rows (zero beyond n_a) so that the register-blocked recursion applies
+        ag = np.zeros((max(na, _TAPS), M))
+        cnt = np.zeros(max(na, _TAPS), dtype=np.int64)
         for m in range(M):
             for i in range(na):
                 ag[i, m] = a[s + m, i]

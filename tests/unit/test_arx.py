@@ -144,6 +144,22 @@ def test_fast_path_equals_naive_on_small_grid():
     assert worst_c < 1e-8
 
 
+@pytest.mark.parametrize(
+    "n_a, T",
+    [(range(1, 5), 2047), (range(6, 10), 2048)],
+    ids=["padded-taps-odd-length", "more-than-seven-taps"],
+)
+def test_fast_path_equals_naive_for_every_recursion_path(n_a, T):
+    """The four-samples-per-pass recursion (n_a <= 7, padded) with its one-sample tail (T not a
+    multiple of 4), and the one-sample path alone (n_a > 7), against the naive path."""
+    u, e, x = miso_arx(np.random.default_rng(4), T=T, noise=0.05)
+    grid = ArxGrid(n_a=n_a, n_be=range(1, 4), n_ke=range(0, 3), n_bx=range(0, 3), n_kx=range(0, 3))
+    ident = identify(u, e, x, 25.0, grid=grid)
+    worst_v, worst_c = compare_with_naive(ident, u, e, x, 150, seed=5)
+    assert worst_v < 1e-8
+    assert worst_c < 1e-8
+
+
 @pytest.fixture(scope="module")
 def closed_loop_ident():
     u, e, x = closed_loop_window(seed=11)
