@@ -67,6 +67,21 @@ async def until(pilot, condition, timeout_s: float, what: str) -> None:
         await pilot.pause(0.1)
 
 
+def wait_listening(proc: subprocess.Popen, port: int, log_path: Path, timeout_s: float = 60.0) -> None:
+    """Return once `proc` accepts TCP connections on loopback `port`; RuntimeError naming its log
+    if it exits or `timeout_s` passes first."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        if proc.poll() is not None:
+            raise RuntimeError(f"the analysis service exited ({proc.returncode}): {log_path.read_text()[-2000:]}")
+        with socket.socket() as s:
+            if s.connect_ex(("127.0.0.1", port)) == 0:
+                return
+        if time.monotonic() > deadline:
+            raise RuntimeError(f"the analysis service did not listen on {port} within {timeout_s:g} s: {log_path}")
+        time.sleep(0.05)
+
+
 async def _type(pilot, text: str) -> None:
     for ch in text:
         await pilot.press("space" if ch == " " else ch)
@@ -87,16 +102,20 @@ def drive(out: Path, *, recordings: Path | None = None, speed: float = 2.0, anal
     recordings = Path(recordings or out / "recordings")
     if (recordings / plan.name).exists():
         raise SystemExit(f"{recordings / plan.name} exists already: remove it or give another folder")
-    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    port = free_port()
+    endpoint = f"tcp/127.0.0.1:{port}"
     service = None
     if analysis:
-        service = subprocess.Popen(
-            [sys.executable, "-m", "hoexp", "analysis-service", "--recordings", str(recordings)]
-            + ["--out", str(out / "analysis"), "--endpoint", endpoint, "--no-catch-up"],
-            stdout=subprocess.DEVNULL,
-            stderr=subprocess.DEVNULL,
-        )
-        time.sleep(1.0)  # it opens the endpoint (as the router) before the console connects
+        recordings.mkdir(parents=True, exist_ok=True)  # the service refuses a root that does not exist
+        service_log = out / "analysis-service.log"
+        with service_log.open("w") as log_file:
+            service = subprocess.Popen(
+                [sys.executable, "-m", "hoexp", "analysis-service", "--recordings", str(recordings)]
+                + ["--out", str(out / "analysis"), "--endpoint", endpoint, "--no-catch-up"],
+                stdout=log_file,
+                stderr=subprocess.STDOUT,
+            )
+        wait_listening(service, port, service_log)  # it is the router: the console connects to it
     loop_args = ["--clock", "realtime", "--speed", str(speed), "--platform", "zenoh", "--pilot", "model"]
     app = ConsoleApp(plan_path, plan, None, recordings, endpoint, "lab", loop_args)
     seen: dict = {}

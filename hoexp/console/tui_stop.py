@@ -94,6 +94,8 @@ class StopKeys:
         threading.Thread(target=close, name="console-close", daemon=True).start()
 
     def _exit_app(self, code: int) -> None:
+        if not self.is_running:  # stopped already (a test's app): asking would leave a coroutine never run
+            return
         try:
             self.call_from_thread(self.exit, code)
         except RuntimeError:  # the app has stopped already
