@@ -142,7 +142,13 @@ def drive(out: Path, *, recordings: Path | None = None, speed: float = 2.0, anal
             await _type(pilot, "subject seated, stick adjusted")
             await pilot.press("enter")
             if analysis:
-                await until(pilot, lambda: app.ctl.health.analysis_alive, 20, "the analysis service's token")
+                try:
+                    await until(pilot, lambda: app.ctl.health.analysis_alive, 20, "the analysis service's token")
+                except TimeoutError as exc:
+                    alive = "running" if service.poll() is None else f"exited ({service.returncode})"
+                    raise TimeoutError(
+                        f"{exc}; the service {alive}, its log: {service_log.read_text()[-2000:]}"
+                    ) from None
             await pilot.pause(0.5)
             seen["details"] = dict(app.ctl.details)
             shot("02-idle")
