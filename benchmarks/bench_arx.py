@@ -2,7 +2,7 @@
 
 Usage::
 
-    .venv/bin/python benchmarks/bench_arx.py [--repeat 7] [--naive 500] [--seed 0] [--warm-cache]
+    .venv/bin/python benchmarks/bench_arx.py [--repeat 7] [--naive 500] [--seed 0] [--warm-cache] [--floor]
 
 Dataset: a linear closed loop like the paper's condition C3 (Table 4 operator, ``Kc = 10``
 double integrator, Table 2 forcing functions, remnant through the Eq. 15 filter scaled to
@@ -74,6 +74,7 @@ def _parse():
     p.add_argument("--naive", type=int, default=500, help="models for the naive path (default 500)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--warm-cache", action="store_true", help="use the normal numba cache (no cold compile)")
+    p.add_argument("--floor", action="store_true", help="also time the stages and print the work's arithmetic floor")
     return p.parse_args()
 
 
@@ -130,6 +131,72 @@ def naive_v(u, e, x, orders, first_row):
     half = u.shape[0] // 2
     with np.errstate(all="ignore"):
         return float(np.mean((u_hat[half:] - u[half:]) ** 2)), np.r_[a, b_e, b_x]
+
+
+def dgemm_rate(n: int = 1536, repeat: int = 5) -> float:
+    """This core's double-precision matrix-product rate (flop/s): the practical FMA peak."""
+    rng = np.random.default_rng(0)
+    a, b = rng.standard_normal((n, n)), rng.standard_normal((n, n))
+    best = np.inf
+    for _ in range(repeat):
+        t0 = time.process_time()
+        a @ b
+        best = min(best, time.process_time() - t0)
+    return 2.0 * n**3 / best
+
+
+def stages(u, e, x, repeat: int) -> dict:
+    """CPU time (min of `repeat`) of each stage of :func:`identify` and of the whole call, s."""
+    from hoexp.analysis import _kernels
+    from hoexp.analysis.batch import fit_grid, simulate_grid
+    from hoexp.analysis.grid import ArxGrid, model_table
+
+    pt, best = time.process_time, {}
+    for _ in range(repeat):
+        t0 = pt()
+        u25, e25, x25 = (np.ascontiguousarray(s) for s in resample(np.vstack([u, e, x]), FS))
+        t1 = pt()
+        grid = ArxGrid()
+        table = model_table(grid)
+        t2 = pt()
+        fit = fit_grid(u25, e25, x25, grid, table)
+        t3 = pt()
+        _kernels.schur_cohn_stable(fit.a, fit.n_a)
+        t4 = pt()
+        simulate_grid(u25, e25, x25, fit)
+        t5 = pt()
+        identify(u, e, x, FS)
+        t6 = pt()
+        got = dict(
+            resample=t1 - t0, table=t2 - t1, fit=t3 - t2, stability=t4 - t3, simulation=t5 - t4, identify=t6 - t5
+        )
+        best = {k: min(best.get(k, np.inf), v) for k, v in got.items()}
+    best["rest"] = best["identify"] - sum(v for k, v in best.items() if k != "identify")
+    return best
+
+
+def print_floor(ident, u, e, x, repeat: int) -> dict:
+    """The simulation's arithmetic at this core's matrix-product rate, next to the measured stages."""
+    d = ident.models[ident.models["distinct"]]
+    T = resample(np.vstack([u, e, x]), FS).shape[1]  # samples simulated per model (25 Hz)
+    fma = {
+        "FIR (exact taps n_be + n_bx)": float((d["n_be"] + d["n_bx"]).astype(float).sum() * T),
+        "recursion (exact taps n_a)": float(d["n_a"].astype(float).sum() * T),
+        "error sum (second half)": float(len(d) * ident.N),
+    }
+    padded = len(d) * T * int(d["n_be"].max() + d["n_bx"].max() + d["n_a"].max())
+    rate = dgemm_rate()
+    sim_floor = 2.0 * sum(fma.values()) / rate
+    st = stages(u, e, x, repeat)
+    print(f"dgemm rate     : {rate / 1e9:8.1f} GFLOP/s on this core (n = 1536, min of 5)")
+    for k, v in fma.items():
+        print(f"  {k:30s}: {v / 1e6:7.0f} M FMA")
+    print(
+        f"simulation floor: {sim_floor * 1e3:.1f} ms at that rate for the exact work "
+        f"({sum(fma.values()) / 1e6:.0f} M FMA; the kernels do {padded / 1e6:.0f} M with the padded taps)"
+    )
+    print(f"stages (CPU, min of {repeat}): " + ", ".join(f"{k} {v * 1e3:.1f} ms" for k, v in st.items()))
+    return dict(dgemm_gflops=rate / 1e9, simulation_floor_s=sim_floor, **{f"stage_{k}_s": v for k, v in st.items()})
 
 
 def main(args):
@@ -195,7 +262,9 @@ def main(args):
         f"selected c=1: {ident.selected(1.0).orders}, c=5: {ident.selected(5.0).orders}, "
         f"critical c = {ident.critical_c:.2f}"
     )
+    floor = print_floor(ident, u, e, x, args.repeat) if args.floor else {}
     return dict(
+        **floor,
         fast_s=t_fast,
         fast_median_s=t_med,
         compile_s=t_first - t_fast,
