@@ -290,26 +290,28 @@ def simulate_group(phi, coef, a, cnt, u, k0, block, err):
 
 
 @njit(cache=True)
-def simulate_all(lag_e, lag_x, starts, n_ke, n_kx, with_x, a, b_e, b_x, n_a, u, k0, block, err):
-    """:func:`simulate_group` for every group of fits (models sorted by group, then ``n_a``).
+def simulate_all(lag_e, lag_x, order, starts, n_ke, n_kx, with_x, a, b_e, b_x, n_a, u, k0, block, sse):
+    """:func:`simulate_group` for every group of fits.
 
     Parameters
     ----------
     lag_e, lag_x : (T, l_e + 1), (T, l_x + 1) float64
         ``e(k - lag)`` and ``x(k - lag)`` for all lags (zero before the window).
+    order : (F,) int64
+        Fit indices sorted by group, then ``n_a`` descending.
     starts : (G + 1,) int64
-        Group ``g`` is rows ``starts[g] .. starts[g+1] - 1`` of the sorted arrays.
+        Group ``g`` is ``order[starts[g] .. starts[g+1] - 1]``.
     n_ke, n_kx : (G,) int64
         Delays of each group.
     with_x : (G,) bool
         Whether the group has an output response.
     a, b_e, b_x : (F, .) float64
-        Coefficients of the sorted fits, zero-padded; within a group ``n_a`` descends.
+        Coefficients of the fits (fit index order), zero-padded.
     n_a : (F,) int64
     u : (T,) float64
     k0, block : int
-    err : (F,) float64
-        Output, in the sorted order.
+    sse : (F,) float64
+        Output, in fit index order.
     """
     T = u.shape[0]
     nbe = b_e.shape[1]
@@ -326,17 +328,20 @@ def simulate_all(lag_e, lag_x, starts, n_ke, n_kx, with_x, a, b_e, b_x, n_a, u, 
                 phi[r, j] = lag_e[r, n_ke[g] + j]
             for j in range(k - nbe):
                 phi[r, nbe + j] = lag_x[r, n_kx[g] + j]
-        for m in range(M):
-            for j in range(nbe):
-                coef[j, m] = b_e[s + m, j]
-            for j in range(k - nbe):
-                coef[nbe + j, m] = b_x[s + m, j]
         # at least _TAPS rows (zero beyond n_a) so that the register-blocked recursion applies
         ag = np.zeros((max(na, _TAPS), M))
         cnt = np.zeros(max(na, _TAPS), dtype=np.int64)
         for m in range(M):
+            f = order[s + m]
+            for j in range(nbe):
+                coef[j, m] = b_e[f, j]
+            for j in range(k - nbe):
+                coef[nbe + j, m] = b_x[f, j]
             for i in range(na):
-                ag[i, m] = a[s + m, i]
-                if n_a[s + m] > i:
+                ag[i, m] = a[f, i]
+                if n_a[f] > i:
                     cnt[i] += 1
-        simulate_group(phi, coef, ag, cnt, u, k0, block, err[s : s + M])
+        err = np.empty(M)
+        simulate_group(phi, coef, ag, cnt, u, k0, block, err)
+        for m in range(M):
+            sse[order[s + m]] = err[m]

@@ -19,6 +19,7 @@ The method is the paper's (Sec. II.D); only the arithmetic is shared between mod
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -117,11 +118,78 @@ class GridFit:
     b_x: np.ndarray
     first_row: int
     n_fit_rows: int
+    grid: ArxGrid | None = None
+    """The grid fitted (its simulation groups are then built once per grid, not per call)."""
 
 
-def _distinct_orders(table: np.ndarray):
-    rows = table[table["distinct"]]
-    return tuple(rows[k].astype(np.int64) for k in ("n_a", "n_be", "n_bx", "n_ke", "n_kx"))
+def _frozen(*arrays):
+    for a in arrays:
+        a.setflags(write=False)
+    return arrays
+
+
+@dataclass(frozen=True, eq=False)
+class _GridPlan:
+    """What the fit and the simulation of a grid need besides the data (built once per grid).
+
+    ``orders``: ``n_a, n_be, n_bx, n_ke, n_kx`` of the distinct fits (fit index order). Families
+    (fits differing only in ``n_a``): ``fam_order`` (F/n_na, n_na) fit indices, ``cols`` their
+    regressor columns, ``fam_be``/``fam_bx``. Simulation groups (fits sharing ``(n_ke, n_kx)``,
+    ``n_a`` descending): ``sim_order`` fit indices, ``starts``, and per group ``n_ke``, ``n_kx``,
+    ``with_x``. All arrays are read-only.
+    """
+
+    orders: tuple
+    fam_order: np.ndarray
+    cols: np.ndarray
+    fam_be: np.ndarray
+    fam_bx: np.ndarray
+    na_values: np.ndarray
+    sim_order: np.ndarray
+    starts: np.ndarray
+    group_ke: np.ndarray
+    group_kx: np.ndarray
+    group_x: np.ndarray
+
+
+@lru_cache(maxsize=8)
+def _plan(grid: ArxGrid) -> _GridPlan:
+    from hoexp.analysis.grid import model_table
+
+    rows = model_table(grid)
+    rows = rows[rows["distinct"]]
+    n_a, n_be, n_bx, n_ke, n_kx = (rows[k].astype(np.int64) for k in ("n_a", "n_be", "n_bx", "n_ke", "n_kx"))
+    layout = RegressorLayout.of(grid)
+    na_values = np.asarray(grid.n_a, dtype=np.int64)
+    # families: fits that differ only in n_a; table order has n_a slowest, so sort it last
+    fam_order = np.lexsort((n_a, n_kx, n_bx, n_be, n_ke)).reshape(-1, len(na_values))
+    head = fam_order[:, 0]
+    fam_be, fam_bx, fam_ke, fam_kx = n_be[head], n_bx[head], n_ke[head], n_kx[head]
+    p_max = max(grid.n_be) + max(grid.n_bx) + max(grid.n_a)
+    cols = np.full((len(head), max(p_max, 1)), -1, dtype=np.int64)
+    j = np.arange(cols.shape[1])
+    e_part = j[None, :] < fam_be[:, None]
+    x_part = (j[None, :] >= fam_be[:, None]) & (j[None, :] < (fam_be + fam_bx)[:, None])
+    u_part = (j[None, :] >= (fam_be + fam_bx)[:, None]) & (j[None, :] < (fam_be + fam_bx)[:, None] + max(grid.n_a))
+    cols = np.where(e_part, layout.e(fam_ke[:, None] + j[None, :]), cols)
+    cols = np.where(x_part, layout.x(fam_kx[:, None] + j[None, :] - fam_be[:, None]), cols)
+    cols = np.where(u_part, layout.u(1 + j[None, :] - (fam_be + fam_bx)[:, None]), cols)
+    sim = _sim_groups(n_a, n_bx, n_ke, n_kx)
+    _frozen(n_a, n_be, n_bx, n_ke, n_kx, fam_order, cols, fam_be, fam_bx, na_values, *sim)
+    orders = (n_a, n_be, n_bx, n_ke, n_kx)
+    return _GridPlan(orders, fam_order, cols, fam_be, fam_bx, na_values, *sim)
+
+
+def _sim_groups(n_a, n_bx, n_ke, n_kx):
+    """Simulation groups: fits that share ``(n_ke, n_kx)`` [or ``n_ke`` alone, without output
+    response]; within a group ``n_a`` descends, so the fits with ``n_a > i`` are a prefix of its
+    columns. Returns ``sim_order, starts, group_ke, group_kx, group_x``."""
+    has_x = n_bx > 0
+    key = n_ke * (n_kx.max() + 2) + np.where(has_x, n_kx + 1, 0)
+    sim_order = np.lexsort((-n_a, key))
+    starts = np.r_[0, np.flatnonzero(np.diff(key[sim_order])) + 1, len(sim_order)].astype(np.int64)
+    head = sim_order[starts[:-1]]
+    return sim_order, starts, n_ke[head], n_kx[head], has_x[head]
 
 
 def fit_grid(u, e, x, grid: ArxGrid, table: np.ndarray, *, n_refine: int = 1) -> GridFit:
@@ -150,32 +218,22 @@ def fit_grid(u, e, x, grid: ArxGrid, table: np.ndarray, *, n_refine: int = 1) ->
             f"{T} samples give {n_rows} fit rows (first half from the largest lag {k0}); "
             f"the grid needs more than {grid.max_parameters}"
         )
+    if len(table) != grid.size:
+        raise ValueError(f"table has {len(table)} rows, the grid {grid.size}: give model_table(grid)")
     phi = regressors(u, e, x, layout)
     R = np.linalg.qr(np.column_stack([phi[k0:k1], u[k0:k1]]), mode="r")
     G = R.T @ R
 
-    n_a, n_be, n_bx, n_ke, n_kx = _distinct_orders(table)
-    na_values = np.asarray(grid.n_a, dtype=np.int64)
-    n_na = len(na_values)
-    # families: fits that differ only in n_a; table order has n_a slowest, so sort it last
-    order = np.lexsort((n_a, n_kx, n_bx, n_be, n_ke)).reshape(-1, n_na)
-    head = order[:, 0]
-    fam_be, fam_bx, fam_ke, fam_kx = n_be[head], n_bx[head], n_ke[head], n_kx[head]
-    p_max = max(grid.n_be) + max(grid.n_bx) + max(grid.n_a)
-    cols = np.full((len(head), max(p_max, 1)), -1, dtype=np.int64)
-    j = np.arange(cols.shape[1])
-    e_part = j[None, :] < fam_be[:, None]
-    x_part = (j[None, :] >= fam_be[:, None]) & (j[None, :] < (fam_be + fam_bx)[:, None])
-    u_part = (j[None, :] >= (fam_be + fam_bx)[:, None]) & (j[None, :] < (fam_be + fam_bx)[:, None] + max(grid.n_a))
-    cols = np.where(e_part, layout.e(fam_ke[:, None] + j[None, :]), cols)
-    cols = np.where(x_part, layout.x(fam_kx[:, None] + j[None, :] - fam_be[:, None]), cols)
-    cols = np.where(u_part, layout.u(1 + j[None, :] - (fam_be + fam_bx)[:, None]), cols)
+    plan = _plan(grid)
+    n_a, n_be, n_bx, n_ke, n_kx = plan.orders
     F = len(n_a)
     a = np.zeros((F, max(grid.n_a)))
     b_e = np.zeros((F, max(grid.n_be)))
     b_x = np.zeros((F, max(grid.n_bx)))
-    _kernels.fit_families(G, R, cols, fam_be + fam_bx, na_values, order, int(n_refine), a, b_e, b_x, fam_be, fam_bx)
-    return GridFit(n_a, n_be, n_bx, n_ke, n_kx, a, b_e, b_x, k0, n_rows)
+    p0 = plan.fam_be + plan.fam_bx
+    fam = (plan.cols, p0, plan.na_values, plan.fam_order, int(n_refine), a, b_e, b_x, plan.fam_be, plan.fam_bx)
+    _kernels.fit_families(G, R, *fam)
+    return GridFit(n_a, n_be, n_bx, n_ke, n_kx, a, b_e, b_x, k0, n_rows, grid)
 
 
 def simulate_grid(u, e, x, fit: GridFit) -> np.ndarray:
@@ -190,32 +248,14 @@ def simulate_grid(u, e, x, fit: GridFit) -> np.ndarray:
         NaN or inf for models whose simulation diverges.
     """
     T = u.shape[0]
-    has_x = fit.n_bx > 0
-    # groups of fits that share (n_ke, n_kx) [or n_ke alone, without output response];
-    # within a group n_a descends, so the fits with n_a > i are a prefix of its columns
-    key = fit.n_ke * (fit.n_kx.max() + 2) + np.where(has_x, fit.n_kx + 1, 0)
-    order = np.lexsort((-fit.n_a, key))
-    starts = np.r_[0, np.flatnonzero(np.diff(key[order])) + 1, len(order)].astype(np.int64)
-    head = order[starts[:-1]]
+    if fit.grid is not None:
+        plan = _plan(fit.grid)
+        groups = (plan.sim_order, plan.starts, plan.group_ke, plan.group_kx, plan.group_x)
+    else:
+        groups = _sim_groups(fit.n_a, fit.n_bx, fit.n_ke, fit.n_kx)
     l_e = int((fit.n_ke + fit.b_e.shape[1]).max())
     l_x = int((fit.n_kx + fit.b_x.shape[1]).max())
-    err = np.empty(len(order))
-    _kernels.simulate_all(
-        lagged(e, range(l_e)),
-        lagged(x, range(l_x)),
-        starts,
-        fit.n_ke[head],
-        fit.n_kx[head],
-        has_x[head],
-        np.ascontiguousarray(fit.a[order]),
-        np.ascontiguousarray(fit.b_e[order]),
-        np.ascontiguousarray(fit.b_x[order]),
-        fit.n_a[order],
-        u,
-        T // 2,
-        _TIME_BLOCK,
-        err,
-    )
-    sse = np.empty_like(err)
-    sse[order] = err
+    sse = np.empty(len(fit.n_a))
+    inputs = (lagged(e, range(l_e)), lagged(x, range(l_x)))
+    _kernels.simulate_all(*inputs, *groups, fit.a, fit.b_e, fit.b_x, fit.n_a, u, T // 2, _TIME_BLOCK, sse)
     return sse

@@ -22,6 +22,7 @@ table keeps all rows, as the paper counts them, and marks the first row of each 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -163,7 +164,13 @@ def model_table(grid: ArxGrid) -> np.ndarray:
     Returns
     -------
     table : ndarray, dtype :data:`TABLE_DTYPE`, shape (grid.size,)
+        A new array (a copy of the grid's template, built once per grid).
     """
+    return _table_template(grid).copy()
+
+
+@lru_cache(maxsize=8)
+def _table_template(grid: ArxGrid) -> np.ndarray:
     mesh = np.meshgrid(grid.n_a, grid.n_be, grid.n_ke, grid.n_bx, grid.n_kx, indexing="ij")
     n_a, n_be, n_ke, n_bx, n_kx = (m.ravel() for m in mesh)
     table = np.zeros(grid.size, dtype=TABLE_DTYPE)
@@ -178,4 +185,5 @@ def model_table(grid: ArxGrid) -> np.ndarray:
     assert len(first) == grid.n_distinct
     for name in ("V", "VAF", "ln_V", "penalty"):
         table[name] = np.nan
+    table.setflags(write=False)
     return table

@@ -95,10 +95,12 @@ def lower_envelope(intercept, slope, valid=None):
     cand = np.flatnonzero(ok)
     if cand.size == 0:
         return np.zeros(0), np.zeros(0, dtype=np.int64)
-    # lowest intercept per slope, ties to the lower index
-    order = cand[np.lexsort((cand, alpha[cand], beta[cand]))]
-    first = np.r_[True, beta[order][1:] != beta[order][:-1]]
-    best = order[first]  # ascending slope
+    # lowest intercept per slope, ties to the lower index (argmin: the first of equal minima)
+    a_c, b_c = alpha[cand], beta[cand]
+    best = np.empty(0, dtype=np.int64)
+    for slope in np.unique(b_c):  # ascending; a handful of distinct slopes (one per d)
+        members = np.flatnonzero(b_c == slope)
+        best = np.append(best, cand[members[np.argmin(a_c[members])]])
     a, b = alpha[best], beta[best]
 
     # line lowest at c = 0 (ties: smaller slope)

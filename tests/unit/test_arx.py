@@ -109,6 +109,33 @@ def test_model_table_marks_distinct_fits():
     assert len(set(t["fit"][t["n_bx"] > 0])) == (t["n_bx"] > 0).sum()
 
 
+def test_model_table_is_a_new_array_each_call():
+    """The table is built once per grid and copied: a caller's writes never reach the next one."""
+    t = model_table(SMALL)
+    t["V"][:] = 1.0
+    t["n_a"][0] = 99
+    fresh = model_table(SMALL)
+    assert np.all(np.isnan(fresh["V"])) and fresh["n_a"][0] == SMALL.n_a[0]
+    assert fresh.flags.writeable
+
+
+def test_simulation_groups_built_per_grid_equal_those_built_from_the_fit():
+    """``simulate_grid`` takes its groups from the grid's plan (built once per grid) or, for a
+    fit without its grid, from the fit's orders: the same sums of squares, bit for bit."""
+    import dataclasses
+
+    from hoexp.analysis.batch import fit_grid, simulate_grid
+
+    u, e, x = miso_arx(np.random.default_rng(7), noise=0.05)
+    fit = fit_grid(u, e, x, SMALL, model_table(SMALL))
+    assert fit.grid == SMALL
+    with_plan = simulate_grid(u, e, x, fit)
+    without = simulate_grid(u, e, x, dataclasses.replace(fit, grid=None))
+    np.testing.assert_array_equal(with_plan, without)
+    with pytest.raises(ValueError, match="model_table"):
+        fit_grid(u, e, x, SMALL, model_table(ArxGrid(n_a=[1], n_be=[1], n_ke=[0], n_bx=[0], n_kx=[0])))
+
+
 @pytest.mark.parametrize(
     "o, d",
     [
@@ -294,6 +321,16 @@ def test_lower_envelope_matches_brute_force():
         brute = np.argmin(alpha[None, :] + c[:, None] * beta[None, :], axis=1)
         got = idx[np.searchsorted(c_start, c, side="right") - 1]
         np.testing.assert_allclose(alpha[got] + c * beta[got], alpha[brute] + c * beta[brute], rtol=0, atol=1e-12)
+
+
+def test_lower_envelope_ties_go_to_the_lower_index():
+    # lines 2 and 3 are equal and lowest at c = 0 (slope 0); 0 and 1 are equal with slope 0.1
+    c_start, idx = lower_envelope([1.0, 1.0, 0.5, 0.5], [0.1, 0.1, 0.0, 0.0])
+    assert list(idx) == [2] and list(c_start) == [0.0]
+    c_start, idx = lower_envelope([0.0, 0.0, 0.5, 0.5], [0.1, 0.1, 0.0, 0.0])
+    assert list(idx) == [0, 2] and np.allclose(c_start, [0.0, 5.0])
+    c_start, idx = lower_envelope([0.0, 0.0, 0.5, 0.5], [0.1, 0.1, 0.0, 0.0], [False, True, False, True])
+    assert list(idx) == [1, 3]
 
 
 def test_critical_c_edge_cases():
