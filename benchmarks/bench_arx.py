@@ -56,6 +56,25 @@ remainder: 1.2x slower); the FIR part fused into the same pass (13 coefficient r
 too many pointers for LLVM's runtime alias checks, not vectorised). What is left for <= 0.1 s is
 explicit SIMD (an llvmlite-level kernel or a compiled extension) for both the FIR and the recursion
 without the 42 % zero padding of the FIR part.
+
+Fourth session on it (2026-12-22, eighth session). ``--floor`` prints this core's dgemm rate
+(39.1 GFLOP/s: 8 FMA per cycle at 2.445 GHz, the full AVX2 peak), the simulation's exact
+arithmetic (FIR 566 M + recursion 304 M + error 38 M FMA: a 46.4 ms floor at that peak; the kernels
+do 1,521 M with the padded taps, at ~61 % of the peak) and the CPU time per stage (quiet: resample
+0.9, table 1.8, fit 31.8-36.5, stability 1.7, simulation 127, rest 4.5-8 ms). Done: the grid's
+structure (model table, families, simulation groups) built once per grid, the coefficients
+gathered inside the simulation kernel, the lower envelope without a three-key sort: results bit-
+identical, ~175-183 -> ~160-164 ms (interleaved runs, the old tree via a worktree). Tried without
+gain: explicit 4-lane SIMD (a numba type backed by LLVM ``<4 x double>`` with load/broadcast/FMA
+intrinsics) in one fused pass per packet of 4 models that share their FIR regressors (n_a
+descending in the lanes: exact FIR taps, recursion taps per packet, 87.5 % of lanes used, no
+runtime alias checks): correct (V within 3.6e-11) but 1.25-1.4x slower than the matrix product +
+register recursion, and its FIR part alone already slower than both together (a tap costs a
+broadcast load, a coefficient load and loop control: ~2 cycles per vector FMA, where the dgemm
+kernel reaches ~0.7); the recursion in two classes (7 taps for n_a >= 4, 3 taps below: 25 % fewer
+FMAs) equal to the one 7-tap pass. So on this VM 0.1 s needs the simulation at >= 80 % of the FMA
+peak on the exact work (100 - fit 32 - rest ~10 = ~58 ms for 46 ms of arithmetic) or the least
+squares vectorised as well: hand-scheduled kernels beyond what numba's LLVM emits from loops.
 """
 
 from __future__ import annotations
