@@ -11,8 +11,11 @@
     | --- | ---: | --- | ---: | ---: |
     | tick | 27.9 | us/tick | 121 | 4.34 |
 
-A run's ratio is compared with the newest section that has the same benchmark; it regresses when it
-lies more than :data:`TOLERANCE` below that recorded ratio.
+A run's ratio is compared with the newest section recorded on the same machine (the CPU and core count
+of its ``machine:`` note, :func:`machine_key`) that has the same benchmark; it regresses when it lies
+more than :data:`TOLERANCE` below that recorded ratio. A ratio is not machine-independent (the
+references are plain numpy/Python loops, ours compiled SIMD kernels: on a CPU with half the vector
+width the identification's ratio halves), so a section from another CPU is never a verdict.
 """
 
 from __future__ import annotations
@@ -28,6 +31,7 @@ __all__ = [
     "Result",
     "Section",
     "machine",
+    "machine_key",
     "parse_results",
     "format_section",
     "append_section",
@@ -45,8 +49,8 @@ HEADER = """# Benchmark results
 Written by `benchmarks/run.py --record` (see `benchmarks/README.md`), one section per recorded run,
 newest last. *value* is our figure, *reference* the same work done by a fixed, plain implementation
 (`benchmarks/references.py`) measured in the same run, *ratio* = reference time / our time (higher is
-better). `benchmarks/run.py` compares every ratio with the newest section that has the benchmark and
-exits 1 when one falls more than 30 % below it.
+better). `benchmarks/run.py` compares every ratio with the newest section recorded on the same machine
+(CPU and cores) that has the benchmark and exits 1 when one falls more than 30 % below it.
 """
 
 COLUMNS = ("benchmark", "value", "unit", "reference", "ratio")
@@ -89,20 +93,56 @@ class Section:
     rows: dict[str, dict[str, str]] = field(default_factory=dict)
     """benchmark name -> the row's cells by column name."""
 
+    @property
+    def machine(self) -> str:
+        """:func:`machine_key` of the section's ``machine:`` note ("" without one)."""
+        for note in self.notes:
+            if note.startswith("machine:"):
+                return machine_key(note.split(":", 1)[1])
+        return ""
 
-def machine() -> str:
-    """``<CPU model>, <n> cores, <OS release>, Python <version>`` of this machine."""
-    cpu = platform.processor() or platform.machine()
+
+def _cpu() -> str:
+    """``<model name> (family F, model M, <widest SIMD>)`` from /proc/cpuinfo, else the platform's name.
+
+    The model name alone does not tell CPUs apart ("AMD EPYC" is what a VM shows for Zen 1 and Zen 3,
+    whose vector units differ by 2x); family and model do.
+    """
+    info: dict[str, str] = {}
     try:
         for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.lower().startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
+            key, sep, value = line.partition(":")
+            if not sep:
+                if info:
+                    break  # the first processor is enough
+                continue
+            info.setdefault(key.strip().lower(), value.strip())
     except OSError:
         pass
+    name = info.get("model name") or platform.processor() or platform.machine()
+    if "cpu family" not in info:
+        return name
+    flags = set(info.get("flags", "").split())
+    simd = next((label for flag, label in _SIMD if flag in flags), "no AVX")
+    return f"{name} (family {info['cpu family']}, model {info.get('model', '?')}, {simd})"
+
+
+_SIMD = (("avx512f", "AVX-512"), ("avx2", "AVX2"), ("avx", "AVX"))
+
+
+def machine() -> str:
+    """``<CPU>, <n> cores, <OS release>, Python <version>`` of this machine (CPU as :func:`_cpu`)."""
     return (
-        f"{cpu}, {os.cpu_count()} cores, {platform.system()} {platform.release()}, Python {platform.python_version()}"
+        f"{_cpu()}, {os.cpu_count()} cores, {platform.system()} {platform.release()}, "
+        f"Python {platform.python_version()}"
     )
+
+
+def machine_key(text: str) -> str:
+    """The part of a :func:`machine` text that decides the speed of the same code: CPU and cores."""
+    text = text.strip()
+    head, sep, _ = text.partition(" cores")
+    return head + sep if sep else text
 
 
 def _num(v: float) -> str:
@@ -161,10 +201,15 @@ def append_section(path: Path, section: str) -> None:
     path.write_text(text.rstrip("\n") + "\n\n" + section, encoding="utf-8")
 
 
-def newest_ratio(sections: list[Section], name: str) -> tuple[float, str] | None:
-    """``(ratio, section title)`` of the newest section that recorded `name`, or None."""
+def newest_ratio(sections: list[Section], name: str, machine: str | None = None) -> tuple[float, str] | None:
+    """``(ratio, section title)`` of the newest section that recorded `name`, or None.
+
+    With `machine` (a :func:`machine` or :func:`machine_key` text), only sections recorded on that
+    machine count.
+    """
+    key = None if machine is None else machine_key(machine)
     for sec in reversed(sections):
-        if name in sec.rows:
+        if name in sec.rows and (key is None or sec.machine == key):
             return float(sec.rows[name]["ratio"]), sec.title
     return None
 
@@ -174,11 +219,16 @@ def is_regression(ratio: float, recorded: float, tolerance: float = TOLERANCE) -
     return ratio < recorded * (1.0 - tolerance) * (1.0 - 1e-9)
 
 
-def regressions(results: list[Result], sections: list[Section], tolerance: float = TOLERANCE) -> list[str]:
-    """One ``REGRESSION: ...`` line per result whose ratio fell more than `tolerance` below the record."""
+def regressions(
+    results: list[Result], sections: list[Section], tolerance: float = TOLERANCE, machine: str | None = None
+) -> list[str]:
+    """One ``REGRESSION: ...`` line per result whose ratio fell more than `tolerance` below the record.
+
+    `machine` as in :func:`newest_ratio` (run.py passes this machine's).
+    """
     out = []
     for r in results:
-        rec = newest_ratio(sections, r.name)
+        rec = newest_ratio(sections, r.name, machine)
         if rec is not None and is_regression(r.ratio, rec[0], tolerance):
             below = (1.0 - r.ratio / rec[0]) * 100.0
             out.append(
@@ -188,12 +238,15 @@ def regressions(results: list[Result], sections: list[Section], tolerance: float
     return out
 
 
-def table(results: list[Result], sections: list[Section]) -> str:
-    """The printed table: our value, the reference, the ratio and its change against the record."""
+def table(results: list[Result], sections: list[Section], machine: str | None = None) -> str:
+    """The printed table: our value, the reference, the ratio and its change against the record.
+
+    `machine` as in :func:`newest_ratio`.
+    """
     head = ("benchmark", "value", "unit", "reference", "ratio", "recorded", "change", "what")
     rows = []
     for r in results:
-        rec = newest_ratio(sections, r.name)
+        rec = newest_ratio(sections, r.name, machine)
         change = f"{(r.ratio / rec[0] - 1) * 100:+.0f} %" if rec and rec[0] else ""
         rows.append(
             (

@@ -6,8 +6,9 @@ Benchmarks (``benchmarks/suite.py``): session speed, us per tick without and wit
 identification per dataset, fit per run, Monte Carlo per realization, real-time p99 lateness. Each
 is measured with a fixed, plain reference of the same work in the same run (``references.py``);
 ratio = reference time / our time, so a slower or busier machine moves both. The run compares each
-ratio with the newest recorded one in ``benchmarks/results.md`` and prints
-``REGRESSION: ...`` and exits 1 when one is more than 30 % below it. ``--record`` appends this run
+ratio with the newest one recorded on this machine (same CPU and cores) in ``benchmarks/results.md``
+and prints ``REGRESSION: ...`` and exits 1 when one is more than 30 % below it; on a machine with no
+recorded run it says so and gives no verdict (ratios differ between CPUs: record one first). ``--record`` appends this run
 to results.md (after the comparison). The process pins itself to one CPU (``--cpu``, default 1)
 for all but the real-time benchmark, which runs unpinned as in the lab.
 
@@ -131,15 +132,25 @@ def main(argv=None) -> int:
         )
     wall = time.perf_counter() - t_start
     print()
-    print(harness.table(results, sections) if results else "no results")
-    bad = harness.regressions(results, sections)
+    here = harness.machine()
+    print(harness.table(results, sections, here) if results else "no results")
+    bad = harness.regressions(results, sections, machine=here)
     print()
+    recorded_here = any(s.machine == harness.machine_key(here) for s in sections)
+    if results and not recorded_here:
+        others = sorted({s.machine or "unknown" for s in sections})
+        print(
+            f"no run recorded on this machine ({harness.machine_key(here)}) in {args.results}: no verdict; "
+            f"record one with --record (recorded machines: {'; '.join(others) or 'none'})"
+        )
     for line in bad:
         print(line)
     if bad:
         print(f"run.py: {len(bad)} regression(s) against {args.results}", file=sys.stderr)
-    if not bad and results:
-        print(f"no regression: every ratio within {harness.TOLERANCE:.0%} of the newest recorded one ({wall:.0f} s)")
+    elif results and recorded_here:
+        print(
+            f"no regression: every ratio within {harness.TOLERANCE:.0%} of the newest one recorded on this machine ({wall:.0f} s)"
+        )
     notes = [
         f"machine: {harness.machine()}",
         f"run: commit {_commit()}, {pin_note}, {mode}, {wall:.0f} s"

@@ -98,3 +98,46 @@ def test_bad_results_file_is_a_clear_error():
 def test_machine_names_cpu_cores_and_python():
     text = harness.machine()
     assert "cores" in text and "Python 3." in text
+
+
+def _section(tmp_path, cpu, ratio, day):
+    notes = [f"machine: {cpu}, 2 cores, Linux 6.1.0, Python 3.11.7"]
+    return harness.format_section(
+        [Result("identify", 0.2, "s/dataset", 15.0, ratio)], "", notes, dt.date(2026, 12, day)
+    )
+
+
+def test_only_a_record_of_the_same_machine_gives_a_verdict(tmp_path):
+    zen3 = "AMD EPYC (family 25, model 1, AVX2)"
+    zen1 = "AMD EPYC (family 23, model 1, AVX2)"
+    sections = harness.parse_results(
+        _written(tmp_path, _section(tmp_path, zen3, 80.0, 20), _section(tmp_path, zen1, 40.0, 21)).read_text()
+    )
+    assert [s.machine for s in sections] == [f"{zen3}, 2 cores", f"{zen1}, 2 cores"]
+    now = [Result("identify", 0.6, "s/dataset", 22.0, 37.0)]  # 7.5 % below zen1's, 54 % below zen3's
+    here_zen1 = f"{zen1}, 2 cores, Linux 6.18.0, Python 3.11.9"  # another kernel and Python: same machine
+    assert harness.newest_ratio(sections, "identify", here_zen1) == (40.0, "2026-12-21")
+    assert harness.regressions(now, sections, machine=here_zen1) == []
+    (line,) = harness.regressions(now, sections, machine=f"{zen3}, 2 cores, Linux 6.1.0, Python 3.11.7")
+    assert "54 % below the recorded 80 (2026-12-20)" in line
+    assert harness.regressions(now, sections, machine="Intel Xeon (family 6, model 85, AVX-512), 2 cores") == []
+    assert harness.newest_ratio(sections, "identify", f"{zen1}, 4 cores") is None  # core count differs
+    assert harness.newest_ratio(sections, "identify") == (40.0, "2026-12-21")  # no machine given: any machine
+    assert "-7 %" in harness.table(now, sections, here_zen1)
+
+
+def test_machine_key_keeps_cpu_and_cores_only():
+    assert harness.machine_key(" AMD EPYC (family 23, model 1, AVX2), 2 cores, Linux 6.18, Python 3.11.7") == (
+        "AMD EPYC (family 23, model 1, AVX2), 2 cores"
+    )
+    assert harness.machine_key("X") == "X"
+
+
+def test_machine_tells_cpu_generations_apart():
+    cpuinfo = Path("/proc/cpuinfo")  # read here independently of harness: the first processor's block
+    first = cpuinfo.read_text().split("\n\n")[0].splitlines() if cpuinfo.exists() else []
+    fields = {k.strip(): v.strip() for k, _, v in (line.partition(":") for line in first)}
+    text = harness.machine()
+    if "cpu family" in fields:
+        assert f"(family {fields['cpu family']}, model {fields['model']}, " in text
+    assert text.startswith(fields.get("model name", ""))
