@@ -75,6 +75,12 @@ kernel reaches ~0.7); the recursion in two classes (7 taps for n_a >= 4, 3 taps 
 FMAs) equal to the one 7-tap pass. So on this VM 0.1 s needs the simulation at >= 80 % of the FMA
 peak on the exact work (100 - fit 32 - rest ~10 = ~58 ms for 46 ms of arithmetic) or the least
 squares vectorised as well: hand-scheduled kernels beyond what numba's LLVM emits from loops.
+
+Ninth session, another host: a Zen 1 EPYC (family 23, model 1, 2.0 GHz, 128-bit FMA units), quiet,
+``taskset -c 1 ... --repeat 7 --warm-cache --floor``: fast path 668 ms (the eighth session's tree
+before its change: 704 ms), dgemm 18.1 GFLOP/s, simulation floor 100.5 ms for the exact work;
+stages: fit 45.8, simulation 586, rest 11 ms. The simulation runs at ~17 % of this core's peak
+(61 % on the Zen 3 host): here 0.1 s lies below the arithmetic floor of the simulation plus the fit.
 """
 
 from __future__ import annotations
