@@ -31,6 +31,7 @@ from rich.markup import escape
 from textual.app import App, ComposeResult
 from textual.binding import Binding
 from textual.containers import Horizontal, Vertical
+from textual.css.query import NoMatches
 from textual.widgets import DataTable, Footer, Header, OptionList, RichLog, Static
 
 from hoexp.console import estimate as est
@@ -194,6 +195,10 @@ class ConsoleApp(StopKeys, App):
         ctl = self.ctl
         if ctl is None:
             return
+        try:
+            session = self.query_one("#session", Static)
+        except NoMatches:  # the app is shutting down (its widgets are gone) and the 0.2 s timer ticked once more
+            return
         left = ctl.break_left_s()
         if left is not None and left <= 0:
             ctl.end_break()
@@ -203,9 +208,7 @@ class ConsoleApp(StopKeys, App):
         head = "[green]session complete[/] | " if done else ("[yellow]session ended[/] | " if ctl.ended else "")
         nxt = "" if done else f"\nnext: {self.next_run.condition} {self.next_run.run_id} ({self.next_run.kind})"
         total = e.runs_done + e.runs_left_min
-        self.query_one("#session", Static).update(
-            f"{head}{est.session_line(e)}\n{est.bar(e.runs_done / total if total else 1.0, 40)}{nxt}"
-        )
+        session.update(f"{head}{est.session_line(e)}\n{est.bar(e.runs_done / total if total else 1.0, 40)}{nxt}")
         self.query_one("#run", Static).update(ctl.run_text())
         trace = ctl.trace
         finite = [v for v in trace if v is not None]
