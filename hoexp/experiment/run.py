@@ -129,7 +129,7 @@ _NDARRAY = np.ndarray
 
 
 class _RecordingSink:
-    """Turns the batch-of-one samples into scalars, writes them, accumulates e^2 in the window."""
+    """Writes the batch-of-one samples as scalars (a scalar loop's as they are), accumulates e^2 in the window."""
 
     def __init__(self, writer: RunWriter, on_tick=None, period_s: float = float("inf"), watch=None, stop=None):
         self.writer = writer
@@ -147,7 +147,9 @@ class _RecordingSink:
         self.ticks = 0
 
     def __call__(self, sample: TickSample) -> None:
-        s = TickSample._make([v if type(v) is not _NDARRAY else v.item(0) for v in sample])
+        s = sample  # a scalar loop's (execute_run's): floats already
+        if type(sample.e) is _NDARRAY:
+            s = TickSample._make([v if type(v) is not _NDARRAY else v.item(0) for v in sample])
         self.writer.write_tick(s)
         self.ticks += 1
         if s.tick_lateness > self.period_s:  # the tick started after its successor's deadline
@@ -231,7 +233,7 @@ def execute_run(
     clock = clock or FastClock()
     if stop is not None:
         stop.armed = True  # a request from now on is seen by the first tick (nothing moves before it)
-    loop = TrackingLoop(spec.plan, spec.condition)
+    loop = TrackingLoop(spec.plan, spec.condition, scalar=True)
     realtime = not isinstance(clock, FastClock)
     if realtime:
         warm_up(loop, source, platform)

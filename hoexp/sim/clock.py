@@ -192,6 +192,6 @@ def _ticks(loop, source, platform: PlatformPort, clock, sink, n, stop=None) -> i
         report(platform_step(setpoint))
         sent = platform.last_sent
         if sent is not setpoint:  # a link may send something else (a ramp to neutral): record what was sent
-            sample = sample._replace(setpoint_yaw=sent[:, 0], setpoint_rate=sent[:, 1], setpoint_acc=sent[:, 2])
+            sample = loop.with_sent_setpoint(sample, sent)
         sink(make(sample[:-2] + (lateness, perf() - t0)))
     return n

@@ -21,7 +21,7 @@ import numpy as np
 
 from hoexp.plan import Condition, Plan
 from hoexp.sim import forcing
-from hoexp.sim.kernels import C_FROZEN, C_NONFINITE, ROW_SETPOINT, WORLD_ROWS, world_step
+from hoexp.sim.kernels import C_FROZEN, C_NONFINITE, ROW_NEXT, ROW_SETPOINT, WORLD_ROWS, world_step
 from hoexp.sim.signals import TickSample
 from hoexp.sim.vehicle import ControlledElement, Washout
 
@@ -86,9 +86,15 @@ class TrackingLoop:
         Name of the condition in ``plan.conditions``.
     batch : int
         Number of runs stepped together.
+    scalar : bool
+        Samples carry Python floats instead of arrays of shape (1,) (``batch`` must be 1): what a
+        recording takes, made once by the tick instead of unpacked again by the sink.
     """
 
-    def __init__(self, plan: Plan, condition: str, batch: int = 1):
+    def __init__(self, plan: Plan, condition: str, batch: int = 1, *, scalar: bool = False):
+        if scalar and batch != 1:
+            raise ValueError(f"scalar samples need a batch of 1, not {batch}")
+        self.scalar = scalar
         self.plan = plan
         self.condition_name = condition
         self.condition = plan.conditions[condition]
@@ -176,7 +182,8 @@ class TrackingLoop:
         """Advance one tick with the stick deflection of tick k (deg, shape (batch,)).
 
         Returns the tick's values as a :class:`TickSample`: per-run fields are arrays of
-        shape (batch,) (rows of one array made for this tick, never changed later), fields
+        shape (batch,) (rows of one array made for this tick, never changed later; floats for a
+        :attr:`scalar` loop), fields
         common to the batch (k, t, in_window, f_t, f_d, f_d_input) are scalars; the timing
         fields are zero (the clock fills them).
         """
@@ -200,30 +207,46 @@ class TrackingLoop:
             self.platform_state,
             out,
         )
-        e, x, x_dot, stick, u, sp_yaw, sp_rate, sp_acc, p_yaw, p_rate, p_acc, *nxt = out
         self.setpoint = out[ROW_SETPOINT : ROW_SETPOINT + 3].T
-        self._next = nxt
         self.k = k + 1
         t, in_window = self._scalars[k]
         f_t, f_d, d_in = self._forcing[k]
-        return TickSample(
-            k,
-            t,
-            in_window,
-            f_t,
-            f_d,
-            d_in,
-            e,
-            x,
-            x_dot,
-            stick,
-            u,
-            sp_yaw,
-            sp_rate,
-            sp_acc,
-            p_yaw,
-            p_rate,
-            p_acc,
-            0.0,
-            0.0,
+        if self.scalar:  # one list of floats instead of a view per row
+            self._next = out[ROW_NEXT:]
+            return _make((k, t, in_window, f_t, f_d, d_in, *out.ravel().tolist()[:ROW_NEXT], 0.0, 0.0))
+        e, x, x_dot, stick, u, sp_yaw, sp_rate, sp_acc, p_yaw, p_rate, p_acc, *nxt = out
+        self._next = nxt
+        return _make(
+            (
+                k,
+                t,
+                in_window,
+                f_t,
+                f_d,
+                d_in,
+                e,
+                x,
+                x_dot,
+                stick,
+                u,
+                sp_yaw,
+                sp_rate,
+                sp_acc,
+                p_yaw,
+                p_rate,
+                p_acc,
+                0.0,
+                0.0,
+            )
         )
+
+    def with_sent_setpoint(self, sample: TickSample, sent: np.ndarray) -> TickSample:
+        """`sample` with the setpoint really sent (batch, 3) in place of the tick's (a link's ramp
+        to neutral), in the sample's kind (floats for a :attr:`scalar` loop, else arrays)."""
+        if self.scalar:
+            yaw, rate, acc = sent.reshape(3).tolist()
+            return sample._replace(setpoint_yaw=yaw, setpoint_rate=rate, setpoint_acc=acc)
+        return sample._replace(setpoint_yaw=sent[:, 0], setpoint_rate=sent[:, 1], setpoint_acc=sent[:, 2])
+
+
+_make = TickSample._make

@@ -150,8 +150,8 @@ def _reference(plan, condition, batch, k_n, seed, sticks=None):
     return rows, remnant, (loop.nonfinite, loop.longest, stop_k, end_k)
 
 
-def _compiled(plan, condition, batch, k_n, seed, sticks=None):
-    loop = TrackingLoop(plan, condition, batch=batch)
+def _compiled(plan, condition, batch, k_n, seed, sticks=None, scalar=False):
+    loop = TrackingLoop(plan, condition, batch=batch, scalar=scalar)
     source = ModelPilotSource(plan, condition, k_n=k_n, batch=batch, seed=seed)
     if sticks is not None:
         act = source.act
@@ -173,11 +173,11 @@ def _bytes(values, batch):
     return np.array([np.broadcast_to(np.asarray(v, float), (batch,)) for v in values]).tobytes()
 
 
-def _compare(plan, condition, batch, sticks=None):
+def _compare(plan, condition, batch, sticks=None, scalar=False):
     k_n = np.linspace(0.8, 1.3, batch) if batch > 1 else 1.1
     seed = list(range(11, 11 + batch)) if batch > 1 else 11
     ref_rows, ref_n, ref_counts = _reference(plan, condition, batch, k_n, seed, sticks)
-    rows, n, counts = _compiled(plan, condition, batch, k_n, seed, sticks)
+    rows, n, counts = _compiled(plan, condition, batch, k_n, seed, sticks, scalar)
     assert len(rows) == len(ref_rows) > STOP_AT
     assert counts == ref_counts
     assert counts[2] == STOP_AT + 1 and counts[3] is not None  # the ramp ran to neutral
@@ -187,8 +187,11 @@ def _compare(plan, condition, batch, sticks=None):
         want = _bytes([r[i] for r in ref_rows], batch)
         assert got == want, f"{condition} batch {batch}: {name} differs"
     assert _bytes(n, batch) == _bytes(ref_n, batch)
-    for r in rows:  # a sample's arrays have the batch's shape
-        assert all(np.shape(r[i]) == (batch,) for i in range(6, 17))
+    for r in rows:  # a sample's arrays have the batch's shape; a scalar loop's are floats
+        if scalar:
+            assert all(type(v) is float for v in r[6:17]), r
+        else:
+            assert all(np.shape(r[i]) == (batch,) for i in range(6, 17))
 
 
 @pytest.mark.parametrize("batch", [1, 4])
@@ -196,6 +199,18 @@ def _compare(plan, condition, batch, sticks=None):
 def test_compiled_tick_equals_numpy_tick(paper_plan, condition, batch):
     """C3: motion (the pilot perceives the platform); C0: none; P0: pursuit (the displayed rate)."""
     _compare(paper_plan, condition, batch)
+
+
+@pytest.mark.parametrize("condition", ["C3", "P0"])
+def test_scalar_samples_equal_numpy_tick(paper_plan, condition):
+    """A scalar loop (what execute_run records) gives the same values as floats, the stop's
+    ramp (the setpoint really sent) included."""
+    _compare(paper_plan, condition, 1, scalar=True)
+
+
+def test_scalar_loop_needs_a_batch_of_one(paper_plan):
+    with pytest.raises(ValueError, match="batch of 1, not 2"):
+        TrackingLoop(paper_plan, "C3", batch=2, scalar=True)
 
 
 @pytest.mark.parametrize("batch", [1, 4])
