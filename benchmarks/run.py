@@ -149,8 +149,10 @@ def main(argv=None) -> int:
         print(f"run.py: {len(bad)} regression(s) against {args.results}", file=sys.stderr)
     elif results and recorded_here:
         print(
-            f"no regression: every ratio within {harness.TOLERANCE:.0%} of the newest one recorded on this machine ({wall:.0f} s)"
+            f"no regression{' among the figures measured' if failed else ''}: every ratio within {harness.TOLERANCE:.0%} of the newest one recorded on this machine ({wall:.0f} s)"
         )
+    if failed:  # last, so that a failure is not read as "no regression"
+        print(f"run.py: FAILED: {', '.join(failed)} (no figure; --traceback shows why)", file=sys.stderr)
     notes = [
         f"machine: {harness.machine()}",
         f"run: commit {_commit()}, {pin_note}, {mode}, {wall:.0f} s"
