@@ -122,10 +122,10 @@ class GridFit:
     """The grid fitted (its simulation groups are then built once per grid, not per call)."""
 
 
-def _frozen(*arrays):
+def _frozen(*arrays) -> None:
+    """Make `arrays` read-only (a cached grid plan is shared by every dataset of the grid)."""
     for a in arrays:
         a.setflags(write=False)
-    return arrays
 
 
 @dataclass(frozen=True, eq=False)

@@ -97,10 +97,10 @@ def lower_envelope(intercept, slope, valid=None):
         return np.zeros(0), np.zeros(0, dtype=np.int64)
     # lowest intercept per slope, ties to the lower index (argmin: the first of equal minima)
     a_c, b_c = alpha[cand], beta[cand]
-    best = np.empty(0, dtype=np.int64)
-    for slope in np.unique(b_c):  # ascending; a handful of distinct slopes (one per d)
-        members = np.flatnonzero(b_c == slope)
-        best = np.append(best, cand[members[np.argmin(a_c[members])]])
+    best = np.array(
+        [cand[m[np.argmin(a_c[m])]] for m in (np.flatnonzero(b_c == s) for s in np.unique(b_c))],
+        dtype=np.int64,
+    )  # ascending slopes; a handful of them (one per d)
     a, b = alpha[best], beta[best]
 
     # line lowest at c = 0 (ties: smaller slope)
