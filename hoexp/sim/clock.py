@@ -21,6 +21,7 @@ from typing import Protocol
 
 import numpy as np
 
+from hoexp.sim.compiled import compiled_tick
 from hoexp.sim.signals import TickSample
 from hoexp.sim.tick import TrackingLoop
 
@@ -131,16 +132,22 @@ class StopRequest:
 
 
 def warm_up(loop: TrackingLoop, source, platform, ticks: int = 3) -> None:
-    """Step the run's objects a few ticks off the clock, then reset them.
+    """Step the run's objects a few ticks off the clock, then reset the loop (the caller resets
+    the source, and the platform if it is the in-process model, which the compiled tick steps).
 
     The first call of each compiled kernel loads it (tens of ms); doing that before the
-    clock starts keeps the first real-time ticks on schedule.
+    clock starts keeps the first real-time ticks on schedule. A platform link is never stepped.
     """
     obs = loop.reset()
     for _ in range(ticks):
         loop.step(source.act(obs))
         obs = loop.observe()
     loop.reset()
+    compiled = compiled_tick(loop, source, platform)  # the in-process platform only: nothing moves
+    if compiled is not None:
+        for k in range(ticks):
+            compiled(k)
+        loop.reset()
 
 
 def run_ticks(
@@ -170,6 +177,15 @@ def run_ticks(
 
 
 def _ticks(loop, source, platform: PlatformPort, clock, sink, n, stop=None) -> int:
+    compiled = compiled_tick(loop, source, platform)  # the whole tick in one call, where it can be
+    try:
+        return _tick_loop(loop, source, platform, clock, sink, n, stop, compiled)
+    finally:
+        if compiled is not None:
+            compiled.sync()
+
+
+def _tick_loop(loop, source, platform: PlatformPort, clock, sink, n, stop, compiled) -> int:
     perf = time.perf_counter
     make = TickSample._make
     wait, act, step, observe, report = clock.wait, source.act, loop.step, loop.observe, loop.report_platform
@@ -182,10 +198,16 @@ def _ticks(loop, source, platform: PlatformPort, clock, sink, n, stop=None) -> i
             if stop.what is not None:  # one look per tick
                 if stop.k is None:
                     stop.k = k
+                    if compiled is not None:  # the ramp to neutral is the objects' own
+                        compiled.sync()
+                        compiled = None
                     platform.stop()
                 if platform.stopped:
                     stop.ramp_end_k = k
                     return k
+        if compiled is not None:
+            sink(make(compiled(k) + (lateness, perf() - t0)))
+            continue
         report(latest())  # a link's newest state, arrived between ticks (the same array: nothing to do)
         sample = step(act(observe()))
         setpoint = loop.setpoint

@@ -147,17 +147,32 @@ class SimulatedPilot:
             self.remnant_filter._xu,
             self.remnant_filter._m,
         )
-        self.last_remnant = np.zeros(self.batch)
+        self._last_out, self._last_row = np.zeros((2, self.batch)), 1
 
-    def _white(self) -> int:
-        """The row of this tick's white noise in ``self._noise`` (drawn 4096 ticks at a time)."""
+    @property
+    def last_remnant(self) -> np.ndarray:
+        """The remnant n of the last tick, deg (batch,): a row of that tick's output (zeros after a reset)."""
+        return self._last_out[self._last_row]
+
+    def stepped_in(self, out: np.ndarray, row: int) -> None:
+        """A compiled whole tick (:class:`hoexp.sim.compiled.CompiledTick`) stepped the pilot;
+        ``out[row]`` is its remnant."""
+        self._last_out, self._last_row = out, row
+
+    def kernel_args(self) -> tuple:
+        """The arrays :func:`~hoexp.sim.kernels.pilot_step` updates in place (after the noise):
+        K_n, delay heads, fractions, buffers, the three blocks' ``[x, u]`` and matrices."""
+        return (self.k_n, self._heads, self._fracs, *self._blocks)
+
+    def noise_row(self) -> tuple[np.ndarray, int]:
+        """This tick's white noise: the block (drawn 4096 ticks at a time, (4096, batch)) and its row."""
         if self._noise_i >= self._noise_n:
             self._noise = np.stack([rng.standard_normal(4096) for rng in self._rngs], axis=1)
             self._noise_n = len(self._noise)
             self._noise_i = 0
         j = self._noise_i
         self._noise_i = j + 1
-        return j
+        return self._noise, j
 
     def control(self, e, x_p_rate, scale: float = 1.0) -> np.ndarray:
         """(u[k] + n[k]) / `scale` (deg, shape (batch,)) from the perceived error e (deg) and output
@@ -166,14 +181,14 @@ class SimulatedPilot:
         One compiled call (:func:`hoexp.sim.kernels.pilot_step`); :meth:`step` is ``control`` with
         scale 1, and a stick source passes the stick gain.
         """
-        j = self._white()
+        noise, j = self.noise_row()
         out = np.empty((2, self.batch))
         be, bx, xe, me, xo, mo, xr, mr = self._blocks
         pilot_step(
-            e, x_p_rate, self._noise, j, self.k_n, scale, self._heads, self._fracs, be, bx, xe, me, xo, mo, xr, mr, out
+            e, x_p_rate, noise, j, self.k_n, scale, self._heads, self._fracs, be, bx, xe, me, xo, mo, xr, mr, out
         )
-        stick, self.last_remnant = out
-        return stick
+        self._last_out, self._last_row = out, 1
+        return out[0]
 
     def step(self, perceived: Perception) -> np.ndarray:
         """Control output u[k] (deg, shape (batch,)) from what is perceived at tick k."""

@@ -212,6 +212,20 @@ class PlatformModel:
         self._state = delayed if self._pure_delay else self.dynamics.apply(delayed)
         return self._state
 
+    @property
+    def compiled_delay(self) -> tuple | None:
+        """The delay's buffer, heads and fraction for a compiled whole tick
+        (:func:`~hoexp.sim.kernels.tick_step`), or None where the tick's setpoint is not simply
+        delayed: actuator dynamics or travel limits, or a return to neutral under way."""
+        if not self._pure_delay or self._ramp is not None:
+            return None
+        return self._delay.buffer, self._heads, self._delay.frac
+
+    def stepped_in(self, sent: np.ndarray, state: np.ndarray) -> None:
+        """A compiled whole tick sent `sent` and the delay gave `state` (batch, 3), as :meth:`step` would."""
+        self.last_sent = sent
+        self._state = state
+
     def observed_rate_response(self, omega_rad_s: np.ndarray, dt_s: float) -> np.ndarray:
         """Frequency response from the rate setpoint of tick k to the rate the next observation shows.
 

@@ -67,15 +67,16 @@ class ModelPilotSource:
         self.gain = plan.stick.gain
         self.pilot = pilot_for_condition(plan, condition, k_n=k_n, batch=batch, seed=seed, subject=subject)
         c = self.condition
-        self._rate = "motion" if c.has_motion else ("x_dot" if c.display == "pursuit" else None)
+        self.rate_from = "motion" if c.has_motion else ("x_dot" if c.display == "pursuit" else None)
         self._no_rate = np.zeros(batch)
-        self._scale = float(self.gain)
+        self.scale = float(self.gain)
+        """What the pilot's u is divided by: the stick gain (the stick = u / gain)."""
 
     def reset(self, seed=None) -> None:
         self.pilot.reset(seed)
 
     def act(self, obs: Observation) -> np.ndarray:
         """The stick, deg: the pilot's u for what it perceives (:func:`perceive`) over the stick gain."""
-        which = self._rate
+        which = self.rate_from
         rate = obs.motion[:, 1] if which == "motion" else (obs.x_dot if which == "x_dot" else self._no_rate)
-        return self.pilot.control(obs.e, rate, self._scale)
+        return self.pilot.control(obs.e, rate, self.scale)

@@ -132,6 +132,7 @@ class TrackingLoop:
         self._same_stick = np.zeros(b, dtype=np.int64)
         self._next = np.zeros((3, b))  # e, x, x_dot of the next observation
         self._next[0] = self._f_t[0] - self.element.state[:, 0]
+        self._kernel_args = self.kernel_args()
         return self.observe()
 
     @property
@@ -192,53 +193,41 @@ class TrackingLoop:
             raise IndexError(f"tick {k} is past the run's last tick {self.n_ticks}")
         stick = np.asarray(stick_deg, float).reshape(self.batch)
         out = np.empty((WORLD_ROWS, self.batch))
-        world_step(
-            k,
-            stick,
-            self._par,
-            self._tables,
-            self._count,
-            self._last_stick,
-            self._same_stick,
-            self.washout._xu,
-            self.washout._m,
-            self.element._xu,
-            self.element._m,
-            self.platform_state,
-            out,
-        )
+        world_step(k, stick, *self._kernel_args, self.platform_state, out)
         self.setpoint = out[ROW_SETPOINT : ROW_SETPOINT + 3].T
+        self._next = out[ROW_NEXT:]
         self.k = k + 1
+        return _make(self.values(k, out) + (0.0, 0.0))
+
+    def kernel_args(self) -> tuple:
+        """The arrays :func:`~hoexp.sim.kernels.world_step` reads and updates in place (after the stick):
+        parameters, forcing tables, counters, the stick's history, the washout's and element's blocks."""
+        e, w = self.element, self.washout
+        return (self._par, self._tables, self._count, self._last_stick, self._same_stick, w._xu, w._m, e._xu, e._m)
+
+    def carried(self) -> np.ndarray:
+        """What the next tick starts from, (batch, 6): e, x, x_dot of the next observation and the
+        platform state it shows (a compiled whole tick carries these itself)."""
+        return np.concatenate([np.asarray(self._next).T, self.platform_state], axis=1)
+
+    def stepped_in(self, k: int, out: np.ndarray, reported: np.ndarray) -> None:
+        """A compiled whole tick stepped tick `k` into `out` (the world's rows first); `reported`
+        (batch, 3) is the platform's state for the next tick. The loop is then as after :meth:`step`
+        and :meth:`report_platform`."""
+        self.setpoint = out[ROW_SETPOINT : ROW_SETPOINT + 3].T
+        self._next = out[ROW_NEXT : ROW_NEXT + 3]
+        self._reported = reported
+        self.platform_state = np.array(reported, float)
+        self.k = k + 1
+
+    def values(self, k: int, out: np.ndarray) -> tuple:
+        """The :class:`TickSample` fields of tick `k` but the two timing ones, from the tick's `out`
+        (floats for a :attr:`scalar` loop, else rows of `out`)."""
         t, in_window = self._scalars[k]
         f_t, f_d, d_in = self._forcing[k]
-        if self.scalar:  # one list of floats instead of a view per row
-            self._next = out[ROW_NEXT:]
-            return _make((k, t, in_window, f_t, f_d, d_in, *out.ravel().tolist()[:ROW_NEXT], 0.0, 0.0))
-        e, x, x_dot, stick, u, sp_yaw, sp_rate, sp_acc, p_yaw, p_rate, p_acc, *nxt = out
-        self._next = nxt
-        return _make(
-            (
-                k,
-                t,
-                in_window,
-                f_t,
-                f_d,
-                d_in,
-                e,
-                x,
-                x_dot,
-                stick,
-                u,
-                sp_yaw,
-                sp_rate,
-                sp_acc,
-                p_yaw,
-                p_rate,
-                p_acc,
-                0.0,
-                0.0,
-            )
-        )
+        if self.scalar:
+            return (k, t, in_window, f_t, f_d, d_in, *out.ravel().tolist()[:ROW_NEXT])
+        return (k, t, in_window, f_t, f_d, d_in, *out[:ROW_NEXT])
 
     def with_sent_setpoint(self, sample: TickSample, sent: np.ndarray) -> TickSample:
         """`sample` with the setpoint really sent (batch, 3) in place of the tick's (a link's ramp

@@ -13,6 +13,7 @@ import pytest
 
 from hoexp.sim import forcing
 from hoexp.sim.clock import FastClock, StopRequest, run_ticks
+from hoexp.sim.compiled import compiled_tick
 from hoexp.sim.platform import NeutralRamp, PlatformModel
 from hoexp.sim.sources import ModelPilotSource, perceive
 from hoexp.sim.tick import Observation, TrackingLoop
@@ -150,13 +151,29 @@ def _reference(plan, condition, batch, k_n, seed, sticks=None):
     return rows, remnant, (loop.nonfinite, loop.longest, stop_k, end_k)
 
 
-def _compiled(plan, condition, batch, k_n, seed, sticks=None, scalar=False):
+class _OwnCalls:
+    """The pilot as a source of another type: the driver takes the objects' own calls."""
+
+    def __init__(self, source, sticks=None):
+        self.source, self.pilot, self.sticks = source, source.pilot, sticks
+
+    def reset(self, seed=None):
+        self.source.reset(seed)
+
+    def act(self, obs):
+        stick = self.source.act(obs)
+        return stick if self.sticks is None else self.sticks(obs.k, stick)
+
+
+def _compiled(plan, condition, batch, k_n, seed, sticks=None, scalar=False, whole=True):
+    """The driver with the compiled whole tick (`whole`, asserted to be taken) or the objects' own calls."""
     loop = TrackingLoop(plan, condition, batch=batch, scalar=scalar)
     source = ModelPilotSource(plan, condition, k_n=k_n, batch=batch, seed=seed)
-    if sticks is not None:
-        act = source.act
-        source.act = lambda obs: sticks(obs.k, act(obs))
     platform = PlatformModel(plan.platform, plan.timing.dt_s, batch)
+    assert compiled_tick(loop, source, platform) is not None
+    if sticks is not None or not whole:
+        source = _OwnCalls(source, sticks)
+        assert compiled_tick(loop, source, platform) is None
     rows, remnant, stop = [], [], StopRequest()
 
     def sink(s):
@@ -173,11 +190,11 @@ def _bytes(values, batch):
     return np.array([np.broadcast_to(np.asarray(v, float), (batch,)) for v in values]).tobytes()
 
 
-def _compare(plan, condition, batch, sticks=None, scalar=False):
+def _compare(plan, condition, batch, sticks=None, scalar=False, whole=True):
     k_n = np.linspace(0.8, 1.3, batch) if batch > 1 else 1.1
     seed = list(range(11, 11 + batch)) if batch > 1 else 11
     ref_rows, ref_n, ref_counts = _reference(plan, condition, batch, k_n, seed, sticks)
-    rows, n, counts = _compiled(plan, condition, batch, k_n, seed, sticks, scalar)
+    rows, n, counts = _compiled(plan, condition, batch, k_n, seed, sticks, scalar, whole)
     assert len(rows) == len(ref_rows) > STOP_AT
     assert counts == ref_counts
     assert counts[2] == STOP_AT + 1 and counts[3] is not None  # the ramp ran to neutral
@@ -194,18 +211,21 @@ def _compare(plan, condition, batch, sticks=None, scalar=False):
             assert all(np.shape(r[i]) == (batch,) for i in range(6, 17))
 
 
+@pytest.mark.parametrize("whole", [True, False], ids=["whole-tick", "own-calls"])
 @pytest.mark.parametrize("batch", [1, 4])
 @pytest.mark.parametrize("condition", ["C3", "C0", "P0"])
-def test_compiled_tick_equals_numpy_tick(paper_plan, condition, batch):
-    """C3: motion (the pilot perceives the platform); C0: none; P0: pursuit (the displayed rate)."""
-    _compare(paper_plan, condition, batch)
+def test_compiled_tick_equals_numpy_tick(paper_plan, condition, batch, whole):
+    """C3: motion (the pilot perceives the platform); C0: none; P0: pursuit (the displayed rate);
+    through the compiled whole tick and through the objects' own calls."""
+    _compare(paper_plan, condition, batch, whole=whole)
 
 
+@pytest.mark.parametrize("whole", [True, False], ids=["whole-tick", "own-calls"])
 @pytest.mark.parametrize("condition", ["C3", "P0"])
-def test_scalar_samples_equal_numpy_tick(paper_plan, condition):
+def test_scalar_samples_equal_numpy_tick(paper_plan, condition, whole):
     """A scalar loop (what execute_run records) gives the same values as floats, the stop's
     ramp (the setpoint really sent) included."""
-    _compare(paper_plan, condition, 1, scalar=True)
+    _compare(paper_plan, condition, 1, scalar=True, whole=whole)
 
 
 def test_scalar_loop_needs_a_batch_of_one(paper_plan):
