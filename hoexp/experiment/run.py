@@ -127,6 +127,12 @@ class RunResult:
 
 _NDARRAY = np.ndarray
 
+FAST_CLOCK_FLUSH_S = 30.0
+"""Run time between two flushes of a fast-clock run's recording, s. At the fast clock's speed
+(~300x) that is ~0.1 s of wall time, what 1 s of run time is under the real-time clock; a
+flush every run second would close a chunk every ~3 ms and cost a fifth of the tick. A
+simulated run a killed process left unfinished is run again whole (its file is recovered)."""
+
 
 class _RecordingSink:
     """Writes the batch-of-one samples as scalars (a scalar loop's as they are), accumulates e^2 in the window."""
@@ -193,7 +199,7 @@ def execute_run(
     *,
     clock=None,
     on_tick=None,
-    flush_interval_s: float = 1.0,
+    flush_interval_s: float | None = None,
     on_start=None,
     end_details=None,
     stop: StopRequest | None = None,
@@ -213,6 +219,9 @@ def execute_run(
         In-process :class:`~hoexp.platform.PlatformModel` or a link to the platform process.
     clock : FastClock or real-time clock
         Defaults to the fast clock.
+    flush_interval_s : float, optional
+        Run time between two flushes of the recording, s: the most a killed process loses. Default
+        1 s under a real-time clock and :data:`FAST_CLOCK_FLUSH_S` under the fast clock.
     on_tick : callable, optional
         Called with each scalar :class:`TickSample` (live views); may raise
         :class:`~hoexp.clock.StopRun` to end the run early (recorded as invalid).
@@ -240,6 +249,8 @@ def execute_run(
     source.reset(spec.seed)
     platform.reset(monitor=spec.plan.conditions[spec.condition].has_motion)  # watch it only when it moves
     status, reason, recording_error = "completed", "", ""
+    if flush_interval_s is None:
+        flush_interval_s = FAST_CLOCK_FLUSH_S if not realtime else 1.0
     raw = RunWriter(path, spec.info(), tick_rate_hz=spec.plan.timing.tick_rate_hz, flush_interval_s=flush_interval_s)
     writer = raw
     switch = sys.getswitchinterval()

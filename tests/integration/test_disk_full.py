@@ -82,7 +82,8 @@ def test_fast_clock_run_on_a_full_disk_is_sealed_with_its_reason(small_disk, smo
     spec = RunSpec(smoke_plan, "plan text", "0" * 64, "1", "C3", "measurement", 1)
     path = disk / "measurement-01.mcap"
     source = ModelPilotSource(smoke_plan, "C3", k_n=remnant_gain(smoke_plan, "C3", 0.2))
-    result = execute_run(spec, path, source, PlatformModel(smoke_plan.platform, smoke_plan.timing.dt_s))
+    platform = PlatformModel(smoke_plan.platform, smoke_plan.timing.dt_s)
+    result = execute_run(spec, path, source, platform, flush_interval_s=1.0)  # the real-time clock's
     assert result.status == "invalid" and "No space left on device" in result.reason
     assert "closed the file with 2 event(s)" in result.recording_error  # fault and run_end
     run = read_run(path)
