@@ -81,6 +81,14 @@ Ninth session, another host: a Zen 1 EPYC (family 23, model 1, 2.0 GHz, 128-bit 
 before its change: 704 ms), dgemm 18.1 GFLOP/s, simulation floor 100.5 ms for the exact work;
 stages: fit 45.8, simulation 586, rest 11 ms. The simulation runs at ~17 % of this core's peak
 (61 % on the Zen 3 host): here 0.1 s lies below the arithmetic floor of the simulation plus the fit.
+
+Tenth session (Zen 1 host): the simulation's time block 64 -> 16 (``batch._TIME_BLOCK``): the FIR
+product of each block is OpenBLAS's dgemm of a (block x 13) by (13 x ~280 models) matrix, and on
+this core it ran at 3.2 GFLOP/s for 64 rows but 5.9 for 16 (5.6 ms vs 2.5 ms per group of 280
+models over 2,048 samples; 24 and 32 rows are as slow as 64); simulation 630 -> 317 ms, fast path
+668 -> 392 ms (``taskset -c 1 ... --repeat 7 --warm-cache --floor``). Results bit-identical (V,
+envelope and critical c on three datasets; any block that is a multiple of the recursion's four
+rows gives the same bits). Not measured on the Zen 3 host (64 was its best of 32-256).
 """
 
 from __future__ import annotations

@@ -28,7 +28,13 @@ from hoexp.analysis.grid import ArxGrid
 
 __all__ = ["RegressorLayout", "lagged", "regressors", "GridFit", "fit_grid", "simulate_grid"]
 
-_TIME_BLOCK = 64  # samples per FIR block of the simulation (keeps a group's buffer in L2)
+_TIME_BLOCK = 16
+"""Samples per FIR block of the simulation: one matrix product (block x taps) @ (taps x models)
+per block, then the recursion over it. Any multiple of the recursion's four rows per pass gives
+the same sums bit for bit (``tests/unit/test_arx.py``; another block moves where a pass of four
+begins, and sums change in the last digits); 16 is the fastest measured on a Zen 1 EPYC (simulation 336 ms,
+64: 637 ms — OpenBLAS's product of these shapes runs at 5.9 GFLOP/s for 16 rows, 3.2 for 64);
+a Zen 3 EPYC ran 64 best of 32, 64, 128, 256 (16 not measured there)."""
 
 
 def lagged(s: np.ndarray, lags) -> np.ndarray:
