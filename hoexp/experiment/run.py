@@ -127,11 +127,11 @@ class RunResult:
 
 _NDARRAY = np.ndarray
 
-FAST_CLOCK_FLUSH_S = 30.0
-"""Run time between two flushes of a fast-clock run's recording, s. At the fast clock's speed
-(~300x) that is ~0.1 s of wall time, what 1 s of run time is under the real-time clock; a
-flush every run second would close a chunk every ~3 ms and cost a fifth of the tick. A
-simulated run a killed process left unfinished is run again whole (its file is recovered)."""
+FAST_CLOCK_FLUSH_S = 5.0
+"""Run time between two flushes of a fast-clock run's recording, s: ~15 ms of wall time at the
+fast clock's speed (~300x), where a flush every run second closed a chunk every ~3 ms and cost a
+fifth of the tick. A file cut short keeps all but its last 5 s (a simulated run a killed process
+left unfinished is recovered and run again whole)."""
 
 
 class _RecordingSink:
