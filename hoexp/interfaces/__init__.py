@@ -26,6 +26,7 @@ import struct
 from dataclasses import dataclass
 
 __all__ = [
+    "DELIVERIES",
     "INTERFACES",
     "MOTION_FIELDS",
     "MOTION_FORMAT",
@@ -105,6 +106,10 @@ class Interface:
     """When it is published."""
     payload: str
     """What a sample holds, with units."""
+    delivery: str = ""
+    """For a ``put``: ``drop`` (a stream whose next sample supersedes this one: zenoh may drop it
+    when the link is congested, the put never waits) or ``block`` (every sample counts: the put
+    waits for room on the link rather than lose it). "" for a token."""
 
     @property
     def encoding_text(self) -> str:
@@ -125,6 +130,7 @@ INTERFACES: dict[str, Interface] = {
             MOTION_SCHEMA,
             "every tick (100 Hz) of a run; a release (k = -1) when a run ends",
             "MOTION: token, k, t s, yaw deg, rate deg/s, acc deg/s^2 (the washout's output for tick k)",
+            "drop",
         ),
         Interface(
             "platform/state",
@@ -134,6 +140,7 @@ INTERFACES: dict[str, Interface] = {
             MOTION_SCHEMA,
             "every tick period (100 Hz), setpoints or not",
             "MOTION: token and k of the setpoint applied last, its t (NaN if none new), yaw deg, rate deg/s, acc deg/s^2",
+            "drop",
         ),
         Interface(
             "platform/alive",
@@ -152,6 +159,7 @@ INTERFACES: dict[str, Interface] = {
             "hoexp.PlatformRejected/1",
             "per refused setpoint: the first 10 of each reason, then every 100th",
             "reason, k, count",
+            "drop",
         ),
         Interface(
             "loop/status",
@@ -162,6 +170,7 @@ INTERFACES: dict[str, Interface] = {
             "5 Hz during a run (every 20th tick); once when it ends",
             "running: run_id, condition, k, t s, in_window, max_lateness_ms, overruns, platform_alive, "
             "e_trace_deg (e deg, last 5 s at 10 Hz), e_trace_dt_s; idle: last",
+            "drop",
         ),
         Interface(
             "recording/closed",
@@ -171,6 +180,7 @@ INTERFACES: dict[str, Interface] = {
             "hoexp.RecordingClosed/1",
             "once per run, after its file is closed",
             "path, plan, subject, condition, run_id, run_kind, status (+ reason, rms_e_deg deg)",
+            "block",
         ),
         Interface(
             "display/screen",
@@ -181,6 +191,7 @@ INTERFACES: dict[str, Interface] = {
             "when the participant's screen changes: countdown before a run, tracking, feedback after it",
             "screen (waiting, countdown, tracking, feedback, break), title, subtitle, seconds s, display, "
             "full_scale_deg deg, rms_e_deg deg, history deg",
+            "block",
         ),
         Interface(
             "display/values",
@@ -190,6 +201,7 @@ INTERFACES: dict[str, Interface] = {
             DISPLAY_VALUES_SCHEMA,
             "every tick (100 Hz) of a run with the session display",
             "DISPLAY_VALUES: k, t s, e deg, f_t deg, x deg, published_ns (Unix ns)",
+            "drop",
         ),
         Interface(
             "display/frame",
@@ -199,6 +211,7 @@ INTERFACES: dict[str, Interface] = {
             DISPLAY_FRAME_SCHEMA,
             "every frame the display process draws (its refresh rate, e.g. 60 Hz)",
             "DISPLAY_FRAME: frame, k shown, flip_ns (Unix ns), published_ns of the values, draw_ms, period_ms",
+            "drop",
         ),
         Interface(
             "display/alive",
@@ -217,6 +230,7 @@ INTERFACES: dict[str, Interface] = {
             "hoexp.AnalysisSummary/1",
             "once per analysed measurement run",
             "file, subject, condition, run_id, critical_c, n_models, selected orders and VAF % per c",
+            "block",
         ),
         Interface(
             "analysis/error",
@@ -226,6 +240,7 @@ INTERFACES: dict[str, Interface] = {
             "hoexp.AnalysisError/1",
             "per announcement or file the service could not analyse",
             "path, error",
+            "block",
         ),
         Interface(
             "analysis/alive",
@@ -253,6 +268,10 @@ INTERFACES: dict[str, Interface] = {
 def encoding_text(key: str) -> str:
     """The zenoh encoding of `key` (below ``hoexp/<station>/``) as text; KeyError for a key not in the table."""
     return INTERFACES[key].encoding_text
+
+
+DELIVERIES = ("drop", "block")
+"""The values of :attr:`Interface.delivery` for a put."""
 
 
 def role_keys(role: str, kind: str = "put") -> tuple[str, ...]:

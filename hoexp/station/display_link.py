@@ -41,15 +41,12 @@ class SessionDisplay:
     """
 
     def __init__(self, session, station: str):
-        import zenoh
 
         self.session, self.station = session, station
         self._screen_key = key(station, "display", "screen")
         self._frame_key = key(station, "display", "frame")
         self._values_key = key(station, "display", "values")
-        self._values = declare_publisher(
-            session, self._values_key, express=True, congestion_control=zenoh.CongestionControl.DROP
-        )
+        self._values = declare_publisher(session, self._values_key, express=True)
         self._put = self._values.put
         self._pack = VALUES.pack
         self._now_ns = time.time_ns

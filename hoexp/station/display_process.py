@@ -68,7 +68,6 @@ class DisplayProcess:
 
     def __init__(self, session, station: str, window: WindowSettings, screenshot_dir=None, log=print):
         import pygame
-        import zenoh
 
         self.pygame = pygame
         self.window = window
@@ -91,9 +90,7 @@ class DisplayProcess:
         self.screen_changes = 0
         self._screen_key = key(station, "display", "screen")
         self._values_key = key(station, "display", "values")
-        self._frame_pub = declare_publisher(
-            session, key(station, "display", "frame"), express=True, congestion_control=zenoh.CongestionControl.DROP
-        )
+        self._frame_pub = declare_publisher(session, key(station, "display", "frame"), express=True)
         self._subs = [
             session.declare_subscriber(self._screen_key, self._on_screen),
             session.declare_subscriber(self._values_key, self._on_values),

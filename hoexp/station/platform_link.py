@@ -41,11 +41,11 @@ from hoexp.station.transport import MOTION, declare_publisher, encoding_problem,
 
 
 def _fast_publisher(session, key_expr: str):
-    """Express (unbatched) and dropping under congestion: a put never blocks the tick. The
-    publisher carries the key's encoding (``application/octet-stream;hoexp.Motion/1``)."""
-    import zenoh
+    """Express (unbatched) and, as the interface table says for MOTION keys, dropping under
+    congestion: a put never blocks the tick. The publisher carries the key's encoding
+    (``application/octet-stream;hoexp.Motion/1``)."""
 
-    return declare_publisher(session, key_expr, express=True, congestion_control=zenoh.CongestionControl.DROP)
+    return declare_publisher(session, key_expr, express=True)
 
 
 class PlatformServer:

@@ -56,7 +56,7 @@ import os
 import struct
 
 from hoexp.errors import HoexpError
-from hoexp.interfaces import MOTION_FORMAT, encoding_text
+from hoexp.interfaces import INTERFACES, MOTION_FORMAT, encoding_text
 from hoexp.plan.names import check_name
 
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
@@ -214,9 +214,21 @@ def encoding_for(key_expr):
     return _encoding(encoding_text(key_suffix(key_expr)))
 
 
+def congestion_for(key_expr):
+    """The zenoh congestion control of a station key: its :attr:`~hoexp.interfaces.Interface.delivery`
+    in :data:`hoexp.interfaces.INTERFACES` (``drop`` -> ``DROP``, ``block`` -> ``BLOCK``)."""
+    import zenoh
+
+    delivery = INTERFACES[key_suffix(key_expr)].delivery
+    return zenoh.CongestionControl.BLOCK if delivery == "block" else zenoh.CongestionControl.DROP
+
+
 def declare_publisher(session, key_expr: str, **options):
-    """A publisher on a station key, declared with the key's encoding (every put of it carries it)."""
-    return session.declare_publisher(key_expr, encoding=encoding_for(key_expr), **options)
+    """A publisher on a station key, declared with the key's encoding (every put of it carries it)
+    and congestion control (:func:`congestion_for`)."""
+    return session.declare_publisher(
+        key_expr, encoding=encoding_for(key_expr), congestion_control=congestion_for(key_expr), **options
+    )
 
 
 def encoding_problem(sample, key_expr=None) -> str | None:
@@ -250,8 +262,12 @@ def json_bytes(data: dict) -> bytes:
 
 
 def publish_json(session, key_expr: str, data: dict) -> None:
-    """Put a JSON message on a station key, with the key's encoding (``application/json;<schema>``)."""
-    session.put(key_expr, json_bytes(data), encoding=encoding_for(key_expr))
+    """Put a JSON message on a station key, with the key's encoding (``application/json;<schema>``)
+    and congestion control (:func:`congestion_for`: an announcement, a screen, a summary or an
+    error waits for room on a congested link instead of being dropped)."""
+    session.put(
+        key_expr, json_bytes(data), encoding=encoding_for(key_expr), congestion_control=congestion_for(key_expr)
+    )
 
 
 MAX_JSON_BYTES = 64 * 1024

@@ -118,6 +118,8 @@ def test_service_is_confined_to_its_recordings_and_survives_bad_messages(tmp_pat
     """Issue 12's probes: paths out of the root, special files, forged files, wrong JSON."""
     import os
 
+    import zenoh
+
     rec, outside = tmp_path / "rec", tmp_path / "outside"
     headless_session("smoke", "1", str(rec), log=lambda s: None)
     good = rec / "smoke" / "1" / "C0" / "measurement-01.mcap"
@@ -148,17 +150,18 @@ def test_service_is_confined_to_its_recordings_and_survives_bad_messages(tmp_pat
             {"path": "out.mcap"},
             {"path": 42},
         ]
+        block = zenoh.CongestionControl.BLOCK  # what publish_json does: the 70 KiB one must not crowd out the next
         for note in probes:
-            listener.put(topic, json.dumps(note).encode())
+            listener.put(topic, json.dumps(note).encode(), congestion_control=block)
         for raw in (b"[1, 2, 3]", b'"a string"', b"\xff\xfe", b"{" * 10, b"{" + b" " * (70 * 1024) + b"}"):
-            listener.put(topic, raw)
-        listener.put(topic, json.dumps({"path": str(good)}).encode())  # and a real one afterwards
+            listener.put(topic, raw, congestion_control=block)
+        listener.put(topic, json.dumps({"path": str(good)}).encode(), congestion_control=block)  # a real one last
         deadline = time.monotonic() + 90
         while (len(errors) < len(probes) + 5 or not summaries) and time.monotonic() < deadline:
             time.sleep(0.1)
         assert proc.poll() is None, proc.stdout.read()
         files = [json.loads(s.payload.to_bytes())["file"] for s in summaries]
-        assert len(summaries) == 1, files  # the real recording, after all the bad ones
+        assert len(summaries) == 1, (files, errors)  # the real recording, after all the bad ones
         assert len(errors) == len(probes) + 5 and not (tmp_path / "live" / "runs" / "forged.json").exists()
         text = "\n".join(e["error"] for e in errors)
         assert "root:" not in text and "PATH=" not in text  # nothing of /etc/passwd or the environment

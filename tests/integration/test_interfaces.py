@@ -22,6 +22,7 @@ from conftest import free_port
 from google.protobuf import descriptor_pb2
 
 from hoexp.interfaces import (
+    DELIVERIES,
     DISPLAY_FRAME_FORMAT,
     DISPLAY_VALUES_FORMAT,
     INTERFACES,
@@ -237,7 +238,10 @@ def test_every_key_hoexp_uses_is_in_the_table_and_the_lab_roles_come_from_it():
         assert role.puts == role_keys(name) and role.tokens == role_keys(name, "token")
     assert {i.publisher for i in INTERFACES.values()} <= set(ROLES) | {"router"}  # the router's own token
     for i in INTERFACES.values():
-        assert (i.kind == "token") == (i.encoding == "" == i.schema)
+        assert (i.kind == "token") == (i.encoding == "" == i.schema == i.delivery)
+        assert i.kind == "token" or i.delivery in DELIVERIES, i.key
+        if i.encoding == "application/octet-stream":
+            assert i.delivery == "drop", i.key  # the per-tick streams never make the tick wait
         if i.encoding == "application/json":
             assert i.schema in MESSAGES and (PACKAGE_DIR / "json" / schema_file(i.schema)).is_file()
 
@@ -580,6 +584,8 @@ def test_docs_name_every_key_encoding_field_and_file():
     doc = (ROOT / "docs" / "interfaces.md").read_text(encoding="utf-8")
     for i in INTERFACES.values():
         assert f"`{i.key}`" in doc and (not i.encoding or f"`{i.encoding_text}`" in doc), i.key
+        row = next(line for line in doc.splitlines() if line.startswith(f"| `{i.key}` |"))
+        assert f" | {i.delivery or '—'} | " in row, row
     for name in MESSAGES:
         assert f"**`{name}`**" in doc and schema_file(name) in doc, name
         schema = json.loads((PACKAGE_DIR / "json" / schema_file(name)).read_text(encoding="utf-8"))
@@ -596,3 +602,43 @@ def test_docs_name_every_key_encoding_field_and_file():
     assert example, "the MOTION example"
     hexed = bytes.fromhex(" ".join(re.findall(r"`([0-9a-f ]+)`", example.group(1))))
     assert hexed == MOTION.pack(bytes(range(16)), 5, 0.05, 1.5, -2.0, 0.0)
+
+
+@pytest.mark.parametrize("suffix", ["analysis/summary", "loop/status"])
+def test_a_block_key_waits_for_a_slow_reader_and_a_drop_key_does_not(suffix):
+    """The table's delivery is what zenoh does: a reader that falls behind congests the link;
+    puts of a ``block`` key then wait (every message arrives), puts of a ``drop`` key are dropped
+    (the tick never waits). The drop case shows that the congestion was real."""
+    import zenoh
+
+    from hoexp.station.transport import _config, key, publish_json
+
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    n, payload = 200, {"file": "x" * 30_000}
+    received = []
+
+    def slow(sample):
+        received.append(len(sample.payload.to_bytes()))
+        time.sleep(0.005)
+
+    configs = _config("peer", [endpoint], []), _config("peer", [], [endpoint], wait_s=5.0)
+    for c in configs:  # small socket buffers: the link congests after a few messages
+        c.insert_json5("transport/link/tcp/so_rcvbuf", "8192")
+        c.insert_json5("transport/link/tcp/so_sndbuf", "8192")
+    with zenoh.open(configs[0]) as reader:
+        sub = reader.declare_subscriber(key("lab", *suffix.split("/")), slow)
+        with zenoh.open(configs[1]) as writer:
+            deadline = time.monotonic() + 10
+            while not list(writer.info.peers_zid()) and time.monotonic() < deadline:
+                time.sleep(0.05)
+            for _ in range(n):
+                publish_json(writer, key("lab", *suffix.split("/")), payload)
+            seen, deadline = -1, time.monotonic() + 30
+            while seen != len(received) and len(received) < n and time.monotonic() < deadline:
+                seen = len(received)
+                time.sleep(0.5)  # until all arrived or none arrives any more
+        sub.undeclare()
+    if INTERFACES[suffix].delivery == "block":
+        assert len(received) == n
+    else:
+        assert INTERFACES[suffix].delivery == "drop" and len(received) < n, len(received)
