@@ -23,14 +23,13 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import numpy as np
-
 from hoexp import __version__
 from hoexp.errors import RecordingError
 from hoexp.experiment.quality import QualityWatch
 from hoexp.plan import Plan
 from hoexp.recording import RunWriter
 from hoexp.recording.threaded import ThreadedWriter
+from hoexp.recording.writer import FLUSH_INTERVAL_S
 from hoexp.sim.clock import FastClock, StopRequest, StopRun, run_ticks, warm_up
 from hoexp.sim.signals import TickSample
 from hoexp.sim.tick import TrackingLoop
@@ -125,8 +124,6 @@ class RunResult:
     """The run's quality verdict (:func:`hoexp.experiment.quality.judge`), as in its ``run_end`` event."""
 
 
-_NDARRAY = np.ndarray
-
 FAST_CLOCK_FLUSH_S = 5.0
 """Run time between two flushes of a fast-clock run's recording, s: ~15 ms of wall time at the
 fast clock's speed (~300x), where a flush every run second closed a chunk every ~3 ms and cost a
@@ -135,7 +132,7 @@ left unfinished is recovered and run again whole)."""
 
 
 class _RecordingSink:
-    """Writes the batch-of-one samples as scalars (a scalar loop's as they are), accumulates e^2 in the window."""
+    """Writes a scalar loop's samples, counts overruns, accumulates e^2 in the window."""
 
     def __init__(self, writer: RunWriter, on_tick=None, period_s: float = float("inf"), watch=None, stop=None):
         self.writer = writer
@@ -152,10 +149,7 @@ class _RecordingSink:
         self.n_window = 0
         self.ticks = 0
 
-    def __call__(self, sample: TickSample) -> None:
-        s = sample  # a scalar loop's (execute_run's): floats already
-        if type(sample.e) is _NDARRAY:
-            s = TickSample._make([v if type(v) is not _NDARRAY else v.item(0) for v in sample])
+    def __call__(self, s: TickSample) -> None:
         self.writer.write_tick(s)
         self.ticks += 1
         if s.tick_lateness > self.period_s:  # the tick started after its successor's deadline
@@ -221,7 +215,8 @@ def execute_run(
         Defaults to the fast clock.
     flush_interval_s : float, optional
         Run time between two flushes of the recording, s: the most a killed process loses. Default
-        1 s under a real-time clock and :data:`FAST_CLOCK_FLUSH_S` under the fast clock.
+        the writer's :data:`~hoexp.recording.writer.FLUSH_INTERVAL_S` (1 s) under a real-time clock
+        and :data:`FAST_CLOCK_FLUSH_S` under the fast clock.
     on_tick : callable, optional
         Called with each scalar :class:`TickSample` (live views); may raise
         :class:`~hoexp.clock.StopRun` to end the run early (recorded as invalid).
@@ -250,7 +245,7 @@ def execute_run(
     platform.reset(monitor=spec.plan.conditions[spec.condition].has_motion)  # watch it only when it moves
     status, reason, recording_error = "completed", "", ""
     if flush_interval_s is None:
-        flush_interval_s = FAST_CLOCK_FLUSH_S if not realtime else 1.0
+        flush_interval_s = FAST_CLOCK_FLUSH_S if not realtime else FLUSH_INTERVAL_S
     raw = RunWriter(path, spec.info(), tick_rate_hz=spec.plan.timing.tick_rate_hz, flush_interval_s=flush_interval_s)
     writer = raw
     switch = sys.getswitchinterval()

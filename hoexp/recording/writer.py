@@ -69,6 +69,10 @@ __all__ = ["RunWriter"]
 _COMPRESSION = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
 
 
+FLUSH_INTERVAL_S = 1.0
+"""Default run time between two flushes, s (what a real-time run uses)."""
+
+
 class RunWriter(SalvagingClose):
     """Record one run to a new MCAP file.
 
@@ -83,7 +87,8 @@ class RunWriter(SalvagingClose):
         Tick rate of the loop (100 Hz for experiments); stored in the ``/tick`` channel metadata
         and in the ``hoexp.run`` metadata record.
     flush_interval_s : float, optional
-        Run time between two flushes of the current chunk to the operating system (default 1 s):
+        Run time between two flushes of the current chunk to the operating system (default
+        :data:`FLUSH_INTERVAL_S`, 1 s):
         the most a killed process can lose.
     compression : {"zstd", "lz4", "none"}, optional
         Chunk compression (default ``"lz4"``: about 10 % smaller files than none, at half the
@@ -116,7 +121,7 @@ class RunWriter(SalvagingClose):
         info: Mapping[str, Any],
         *,
         tick_rate_hz: float,
-        flush_interval_s: float = 1.0,
+        flush_interval_s: float = FLUSH_INTERVAL_S,
         compression: str = "lz4",
     ) -> None:
         if not tick_rate_hz > 0:
