@@ -22,7 +22,6 @@ from hoexp.sim.kernels import (
     RATE_NONE,
     RATE_X_DOT,
     ROW_PILOT,
-    ROW_REPORTED,
     TICK_ROWS,
     tick_step,
 )
@@ -83,6 +82,6 @@ class CompiledTick:
         if out is None:  # no tick since the last sync
             return
         self._out = None
-        reported = out[ROW_REPORTED : ROW_REPORTED + 3].T.copy()
+        reported = self.carry[:, 3:6].copy()  # the platform's state as reported after the last tick
         self.loop.stepped_in(self._k, out, reported)
         self.platform.stepped_in(self.loop.setpoint, reported)

@@ -252,7 +252,13 @@ def delay_rows(buf, heads, frac, value, out):  # pragma: no cover - compiled
     for i in range(value.shape[0]):
         for j in range(value.shape[1]):
             out[i, j] = _delay_cell(buf, head, i0, i1, frac, i, j, value[i, j])
-    heads[0] = (head + 1) % length
+    _delay_advance(heads, length)
+
+
+@numba.njit(cache=True, inline="always")
+def _delay_advance(heads, length):  # pragma: no cover - compiled
+    """Advance the head of :func:`delay_rows`' buffer after a tick of every row."""
+    heads[0] = (heads[0] + 1) % length
 
 
 @numba.njit(cache=True, inline="always")
@@ -268,9 +274,7 @@ def _delay_cell(buf, head, i0, i1, frac, i, j, value):  # pragma: no cover - com
 # Rows of the whole tick's output (:func:`tick_step`, shape (TICK_ROWS, batch)): the world's rows, then these.
 ROW_PILOT = WORLD_ROWS
 """The pilot's stick (u + n) / stick gain and its remnant n: rows 14, 15."""
-ROW_REPORTED = WORLD_ROWS + 2
-"""The platform's reported state for the next tick (yaw, rate, acc): rows 16, 17, 18."""
-TICK_ROWS = WORLD_ROWS + 5
+TICK_ROWS = WORLD_ROWS + 2
 # Which output rate the pilot perceives (column of the carried state).
 RATE_NONE, RATE_X_DOT, RATE_MOTION = -1, 2, 4
 
@@ -285,8 +289,8 @@ def tick_step(
 
     `carry` (batch, 6) holds what one tick hands the next: e, x, x_dot of the observation, and the
     platform state as reported (yaw, rate, acc); the pilot perceives ``carry[i, rate_col]`` (none for
-    ``RATE_NONE``). `out` (TICK_ROWS, batch) gets the world's rows, the pilot's and the reported
-    state (``ROW_PILOT``, ``ROW_REPORTED``). The other arguments are those of the three kernels.
+    ``RATE_NONE``). `out` (TICK_ROWS, batch) gets the world's rows and the pilot's (``ROW_PILOT``).
+    The other arguments are those of the three kernels.
     """
     f_t, d_in, f_t_next = tables[0, k], tables[2, k], tables[0, k + 1]
     length = d_buf.shape[0]
@@ -304,9 +308,7 @@ def tick_step(
             carry[i, 3], carry[i, 4], carry[i, 5], out,
         )  # fmt: skip
         for c in range(3):
-            v = _delay_cell(d_buf, head, i0, i1, d_frac, i, c, out[ROW_SETPOINT + c, i])
-            out[ROW_REPORTED + c, i] = v
-            carry[i, 3 + c] = v
+            carry[i, 3 + c] = _delay_cell(d_buf, head, i0, i1, d_frac, i, c, out[ROW_SETPOINT + c, i])
             carry[i, c] = out[ROW_NEXT + c, i]
     _pilot_advance(p_heads, buf_e, buf_x)
-    d_heads[0] = (head + 1) % length
+    _delay_advance(d_heads, length)
