@@ -340,11 +340,16 @@ def _listening_of_group(pgid: int) -> list[str]:
         try:
             if not proc.name.isdigit() or int((proc / "stat").read_text().rsplit(")", 1)[1].split()[2]) != pgid:
                 continue
-            inodes |= {
-                os.readlink(fd)[8:-1] for fd in (proc / "fd").iterdir() if os.readlink(fd).startswith("socket:[")
-            }
-        except OSError:
+            fds = list((proc / "fd").iterdir())
+        except OSError:  # the process has exited
             continue
+        for fd in fds:  # a busy process closes descriptors while they are read: skip those, not the process
+            try:
+                target = os.readlink(fd)
+            except OSError:
+                continue
+            if target.startswith("socket:["):
+                inodes.add(target[8:-1])
     rows = [
         f
         for table in ("/proc/net/tcp", "/proc/net/tcp6")
@@ -396,6 +401,7 @@ def test_spawned_viewer_on_loopback_receives_the_run(run_file, tmp_path, monkeyp
         assert url == f"rerun+http://127.0.0.1:{port}/proxy" and SPAWNED[port].poll() is None
 
         def loopback_only() -> None:  # the viewer's port and any other it opens: 127.0.0.1 only
+            assert SPAWNED[port].poll() is None, f"the viewer exited (status {SPAWNED[port].returncode})"
             listening = _listening_of_group(SPAWNED[port].pid)
             assert f"0100007F:{port:04X}" in listening and all(a.startswith("0100007F:") for a in listening), listening
 
