@@ -41,7 +41,6 @@ class SessionDisplay:
     """
 
     def __init__(self, session, station: str):
-
         self.session, self.station = session, station
         self._screen_key = key(station, "display", "screen")
         self._frame_key = key(station, "display", "frame")

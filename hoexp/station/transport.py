@@ -56,7 +56,7 @@ import os
 import struct
 
 from hoexp.errors import HoexpError
-from hoexp.interfaces import INTERFACES, MOTION_FORMAT, encoding_text
+from hoexp.interfaces import DELIVERIES, INTERFACES, MOTION_FORMAT, encoding_text
 from hoexp.plan.names import check_name
 
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
@@ -216,10 +216,18 @@ def encoding_for(key_expr):
 
 def congestion_for(key_expr):
     """The zenoh congestion control of a station key: its :attr:`~hoexp.interfaces.Interface.delivery`
-    in :data:`hoexp.interfaces.INTERFACES` (``drop`` -> ``DROP``, ``block`` -> ``BLOCK``)."""
+    in :data:`hoexp.interfaces.INTERFACES` (``drop`` -> ``DROP``, ``block`` -> ``BLOCK``).
+
+    Raises
+    ------
+    ValueError
+        For a key that is not put (a liveliness token has no delivery).
+    """
     import zenoh
 
     delivery = INTERFACES[key_suffix(key_expr)].delivery
+    if delivery not in DELIVERIES:
+        raise ValueError(f"{key_expr}: not a put key (delivery {delivery!r}; a put has one of {DELIVERIES})")
     return zenoh.CongestionControl.BLOCK if delivery == "block" else zenoh.CongestionControl.DROP
 
 

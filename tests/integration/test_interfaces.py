@@ -246,6 +246,19 @@ def test_every_key_hoexp_uses_is_in_the_table_and_the_lab_roles_come_from_it():
             assert i.schema in MESSAGES and (PACKAGE_DIR / "json" / schema_file(i.schema)).is_file()
 
 
+def test_each_put_gets_its_delivery_from_the_table_and_a_token_none():
+    import zenoh
+
+    from hoexp.station.transport import congestion_for
+
+    for i in INTERFACES.values():
+        if i.kind == "token":
+            with pytest.raises(ValueError, match="not a put key"):
+                congestion_for(f"hoexp/lab/{i.key}")
+        else:
+            assert congestion_for(f"hoexp/lab/{i.key}") == getattr(zenoh.CongestionControl, i.delivery.upper()), i.key
+
+
 def test_json_schemas_use_only_what_the_check_below_understands():
     for name in MESSAGES:
         schema = json.loads((PACKAGE_DIR / "json" / schema_file(name)).read_text(encoding="utf-8"))
