@@ -26,15 +26,51 @@ import numpy as np
 from hoexp.analysis import _kernels
 from hoexp.analysis.grid import ArxGrid
 
-__all__ = ["RegressorLayout", "lagged", "regressors", "GridFit", "fit_grid", "simulate_grid"]
+__all__ = [
+    "RegressorLayout",
+    "lagged",
+    "regressors",
+    "GridFit",
+    "fit_grid",
+    "simulate_grid",
+    "time_block",
+    "TIME_BLOCKS",
+]
 
-_TIME_BLOCK = 16
-"""Samples per FIR block of the simulation: one matrix product (block x taps) @ (taps x models)
-per block, then the recursion over it. Any multiple of the recursion's four rows per pass gives
-the same sums bit for bit (``tests/unit/test_arx.py``; another block moves where a pass of four
-begins, and sums change in the last digits); 16 is the fastest measured on a Zen 1 EPYC (simulation 336 ms,
-64: 637 ms — OpenBLAS's product of these shapes runs at 5.9 GFLOP/s for 16 rows, 3.2 for 64);
-a Zen 3 EPYC ran 64 best of 32, 64, 128, 256 (16 not measured there)."""
+TIME_BLOCKS = (16, 64, 256)
+"""Samples per FIR block of the simulation that :func:`time_block` chooses from: one matrix
+product (block x taps) @ (taps x models) per block, then the recursion over it. Any multiple of
+the recursion's four rows per pass gives the same sums bit for bit (``tests/unit/test_arx.py``),
+so the block is a speed setting only, and the fastest differs by machine: simulation of the paper
+grid 336 ms with 16, 637 ms with 64 on a Zen 1 EPYC (OpenBLAS runs these shapes at 5.9 GFLOP/s
+with 16 rows, 3.2 with 64); 83.5 ms with 16, 70.5 with 64, 67.8 with 256 on a Zen 5 EPYC
+(AVX-512); a Zen 3 EPYC ran 64 best of 32, 64, 128, 256."""
+
+
+@lru_cache(maxsize=1)
+def time_block() -> int:
+    """The fastest of :data:`TIME_BLOCKS` on this machine, measured once per process.
+
+    Each block simulates a group of the paper grid's shape (2,048 samples, 13 FIR taps, 7
+    poles, 280 models; ~1/143 of a dataset's simulation) three times; the least time wins.
+    Takes a few milliseconds; the choice changes no result (see :data:`TIME_BLOCKS`).
+    """
+    import time
+
+    rng = np.random.default_rng(0)
+    T, taps, models = 2048, 13, 280
+    phi = rng.standard_normal((T, taps))
+    coef = 0.1 * rng.standard_normal((taps, models))
+    a = np.zeros((_kernels._TAPS, models))  # every tap is computed; zero keeps the outputs finite
+    cnt = np.full(_kernels._TAPS, models, dtype=np.int64)
+    u, err = rng.standard_normal(T), np.empty(models)
+    best = {}
+    for _ in range(3):
+        for block in TIME_BLOCKS:
+            t0 = time.perf_counter()
+            _kernels.simulate_group(phi, coef, a, cnt, u, T // 2, block, err)
+            best[block] = min(best.get(block, np.inf), time.perf_counter() - t0)
+    return min(TIME_BLOCKS, key=best.__getitem__)
 
 
 def lagged(s: np.ndarray, lags) -> np.ndarray:
@@ -242,11 +278,19 @@ def fit_grid(u, e, x, grid: ArxGrid, table: np.ndarray, *, n_refine: int = 1) ->
     return GridFit(n_a, n_be, n_bx, n_ke, n_kx, a, b_e, b_x, k0, n_rows, grid)
 
 
-def simulate_grid(u, e, x, fit: GridFit) -> np.ndarray:
+def simulate_grid(u, e, x, fit: GridFit, *, block: int | None = None) -> np.ndarray:
     """Sum of squared output-error simulation errors over the second half, per fit.
 
     Every model is simulated over the whole window from the measured ``e`` and ``x`` with
     zero initial conditions; the error is summed over samples ``T//2 .. T-1``.
+
+    Parameters
+    ----------
+    u, e, x : (T,) ndarray
+        Signals at the identification rate.
+    fit : GridFit
+    block : int, optional
+        Samples per time block, a multiple of 4 (default: :func:`time_block`); speed only.
 
     Returns
     -------
@@ -263,5 +307,8 @@ def simulate_grid(u, e, x, fit: GridFit) -> np.ndarray:
     l_x = int((fit.n_kx + fit.b_x.shape[1]).max())
     sse = np.empty(len(fit.n_a))
     inputs = (lagged(e, range(l_e)), lagged(x, range(l_x)))
-    _kernels.simulate_all(*inputs, *groups, fit.a, fit.b_e, fit.b_x, fit.n_a, u, T // 2, _TIME_BLOCK, sse)
+    block = time_block() if block is None else int(block)
+    if block <= 0 or block % _kernels._ROWS:
+        raise ValueError(f"block {block}: a positive multiple of {_kernels._ROWS} samples")
+    _kernels.simulate_all(*inputs, *groups, fit.a, fit.b_e, fit.b_x, fit.n_a, u, T // 2, block, sse)
     return sse

@@ -136,22 +136,23 @@ def test_simulation_groups_built_per_grid_equal_those_built_from_the_fit():
         fit_grid(u, e, x, SMALL, model_table(ArxGrid(n_a=[1], n_be=[1], n_ke=[0], n_bx=[0], n_kx=[0])))
 
 
-def test_the_simulation_time_block_changes_no_bit(monkeypatch):
+def test_the_simulation_time_block_changes_no_bit():
     """The block is a speed setting only: every multiple of the recursion's four rows per pass
-    gives the same sums of squares (a block of 7 does not: its passes of four begin elsewhere)."""
-    from hoexp.analysis import batch
-    from hoexp.analysis.batch import fit_grid, simulate_grid
+    gives the same sums of squares (a block of 7 does not: its passes of four begin elsewhere),
+    and the machine's choice is one of those."""
+    from hoexp.analysis.batch import TIME_BLOCKS, fit_grid, simulate_grid, time_block
 
     u, e, x = miso_arx(np.random.default_rng(8), noise=0.05)
     fit = fit_grid(u, e, x, SMALL, model_table(SMALL))
-    sums = []
-    for block in (16, 64, 8, 4096):
-        monkeypatch.setattr(batch, "_TIME_BLOCK", block)
-        sums.append(simulate_grid(u, e, x, fit))
+    sums = [simulate_grid(u, e, x, fit, block=block) for block in (*TIME_BLOCKS, 8, 4096)]
     assert np.all(np.isfinite(sums[0]))
     for other in sums[1:]:
         np.testing.assert_array_equal(sums[0], other)
-    assert batch._TIME_BLOCK % batch._kernels._ROWS == 0  # the block in use is one of those
+    assert time_block() in TIME_BLOCKS and all(b % 4 == 0 for b in TIME_BLOCKS)
+    np.testing.assert_array_equal(simulate_grid(u, e, x, fit), sums[0])
+    for bad in (0, 6, -4):
+        with pytest.raises(ValueError, match="multiple of 4"):
+            simulate_grid(u, e, x, fit, block=bad)
 
 
 @pytest.mark.parametrize(
