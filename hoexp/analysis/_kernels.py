@@ -43,12 +43,37 @@ def _forward(L, b, p, out):
 
 
 @njit(cache=True)
-def _backward(L, z, p, out):
-    for i in range(p - 1, -1, -1):
-        s = z[i]
-        for k in range(i + 1, p):
-            s -= L[k, i] * out[k]
-        out[i] = s / L[i, i]
+def _forward_members(L, B, ps, n, out):
+    """Forward substitution ``L out[t] = B[t]`` (leading ``ps[t]`` rows) for members ``0..n-1`` in
+    lockstep: per member the operations and their order of :func:`_forward`, interleaved so that
+    one member's divisions overlap another's."""
+    pm = 0
+    for t in range(n):
+        pm = max(pm, ps[t])
+    for i in range(pm):
+        for t in range(n):
+            if i < ps[t]:
+                s = B[t, i]
+                for k in range(i):
+                    s -= L[i, k] * out[t, k]
+                out[t, i] = s / L[i, i]
+
+
+@njit(cache=True)
+def _backward_members(L, Z, ps, n, out):
+    """Back substitution ``L^T out[t] = Z[t]`` (leading ``ps[t]`` rows) for members ``0..n-1`` in
+    lockstep (see :func:`_forward_members`)."""
+    pm = 0
+    for t in range(n):
+        pm = max(pm, ps[t])
+    for i in range(pm - 1, -1, -1):
+        for t in range(n):
+            p = ps[t]
+            if i < p:
+                s = Z[t, i]
+                for k in range(i + 1, p):
+                    s -= L[k, i] * out[t, k]
+                out[t, i] = s / L[i, i]
 
 
 @njit(cache=True)
@@ -81,17 +106,28 @@ def fit_families(G, R, cols, p0, na_values, fit_index, n_refine, a_out, be_out, 
         Outputs: ``a_1..a_na``, ``b_e``, ``b_x`` (zero-padded); NaN rows where the normal matrix
         is not positive definite.
     nbe, nbx : (n_fam,) int64
+
+    Notes
+    -----
+    A family's members are solved in lockstep (:func:`_backward_members`,
+    :func:`_forward_members`): each member's operations and their order are those of solving it
+    alone, so the coefficients are the same bits, but one member's divisions no longer wait for
+    another's (the triangular solves are chains of divisions).
     """
     n_fam, p_max = cols.shape
     n_na = na_values.shape[0]
     ycol = R.shape[0] - 1
+    RT = np.ascontiguousarray(R.T)
     L = np.zeros((p_max, p_max))
     z = np.empty(p_max)
     g = np.empty(p_max)
-    th = np.empty(p_max)
-    dl = np.empty(p_max)
-    h = np.empty(p_max)
+    Z = np.empty((n_na, p_max))
+    TH = np.empty((n_na, p_max))
+    DL = np.empty((n_na, p_max))
+    HH = np.empty((n_na, p_max))
     r = np.empty(ycol + 1)
+    ps = np.empty(n_na, dtype=np.int64)
+    rows = np.empty(n_na, dtype=np.int64)
     for f in range(n_fam):
         c = cols[f]
         P = p0[f] + na_values[n_na - 1]
@@ -99,6 +135,7 @@ def fit_families(G, R, cols, p0, na_values, fit_index, n_refine, a_out, be_out, 
         for i in range(P):
             g[i] = G[c[i], ycol]
         _forward(L, g, good, z)
+        n = 0  # members with a positive definite normal matrix, in n_a order
         for t in range(n_na):
             p = p0[f] + na_values[t]
             row = fit_index[f, t]
@@ -107,28 +144,44 @@ def fit_families(G, R, cols, p0, na_values, fit_index, n_refine, a_out, be_out, 
                 be_out[row, :] = np.nan
                 bx_out[row, :] = np.nan
                 continue
-            _backward(L, z, p, th)
-            for _ in range(n_refine):
-                # r = r_y - R_S theta ; h = R_S^T r ; (L L^T) dl = h
+            ps[n] = p
+            rows[n] = row
+            for i in range(p):
+                Z[n, i] = z[i]
+            n += 1
+        _backward_members(L, Z, ps, n, TH)
+        for _ in range(n_refine):
+            for t in range(n):
+                p = ps[t]
+                th = TH[t]
+                # r = r_y - R_S theta ; h = R_S^T r  (R^T rows: contiguous)
                 for i in range(ycol + 1):
-                    r[i] = R[i, ycol]
+                    r[i] = RT[ycol, i]
                 for j in range(p):
                     cj = c[j]
                     tj = th[j]
+                    Rj = RT[cj]
                     for i in range(cj + 1):
-                        r[i] -= R[i, cj] * tj
+                        r[i] -= Rj[i] * tj
                 for j in range(p):
                     cj = c[j]
+                    Rj = RT[cj]
                     s = 0.0
                     for i in range(cj + 1):
-                        s += R[i, cj] * r[i]
-                    h[j] = s
-                _forward(L, h, p, dl)
-                _backward(L, dl, p, h)
-                for j in range(p):
-                    th[j] += h[j]
-            ne = nbe[f]
-            nx = nbx[f]
+                        s += Rj[i] * r[i]
+                    HH[t, j] = s
+            # (L L^T) dl = h
+            _forward_members(L, HH, ps, n, DL)
+            _backward_members(L, DL, ps, n, HH)
+            for t in range(n):
+                for j in range(ps[t]):
+                    TH[t, j] += HH[t, j]
+        ne = nbe[f]
+        nx = nbx[f]
+        for t in range(n):
+            row = rows[t]
+            th = TH[t]
+            p = ps[t]
             for j in range(ne):
                 be_out[row, j] = th[j]
             for j in range(nx):

@@ -155,6 +155,30 @@ def test_the_simulation_time_block_changes_no_bit():
             simulate_grid(u, e, x, fit, block=bad)
 
 
+def test_family_members_solved_together_are_the_bits_of_each_solved_alone():
+    """fit_families solves a family's members (models differing in n_a) in lockstep; each member
+    must be exactly what a family of that member alone gives (same operations, same order)."""
+    from hoexp.analysis import _kernels
+    from hoexp.analysis.batch import RegressorLayout, _plan, fit_grid, regressors
+
+    u, e, x = miso_arx(np.random.default_rng(11), noise=0.05)
+    fit = fit_grid(u, e, x, SMALL, model_table(SMALL))
+    k0, k1 = SMALL.max_lag, u.shape[0] // 2
+    phi = regressors(u, e, x, RegressorLayout.of(SMALL))
+    R = np.linalg.qr(np.column_stack([phi[k0:k1], u[k0:k1]]), mode="r")
+    plan = _plan(SMALL)
+    p0 = plan.fam_be + plan.fam_bx
+    for t in range(len(plan.na_values)):  # one n_a at a time: families of one member
+        a, b_e, b_x = np.zeros_like(fit.a), np.zeros_like(fit.b_e), np.zeros_like(fit.b_x)
+        alone = plan.fam_order[:, t : t + 1].copy()
+        na = plan.na_values[t : t + 1].copy()
+        _kernels.fit_families(R.T @ R, R, plan.cols, p0, na, alone, 1, a, b_e, b_x, plan.fam_be, plan.fam_bx)
+        rows = alone[:, 0]
+        for got, want in ((a, fit.a), (b_e, fit.b_e), (b_x, fit.b_x)):
+            np.testing.assert_array_equal(got[rows], want[rows])
+    assert np.isfinite(fit.a).all()
+
+
 @pytest.mark.parametrize(
     "o, d",
     [
