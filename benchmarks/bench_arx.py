@@ -89,6 +89,22 @@ models over 2,048 samples; 24 and 32 rows are as slow as 64); simulation 630 -> 
 668 -> 392 ms (``taskset -c 1 ... --repeat 7 --warm-cache --floor``). Results bit-identical (V,
 envelope and critical c on three datasets; any block that is a multiple of the recursion's four
 rows gives the same bits). Not measured on the Zen 3 host (64 was its best of 32-256).
+
+Twelfth session, another host: a Zen 5 EPYC (family 26, model 2, AVX-512, 2.6 GHz), quiet,
+``taskset -c 1``. At the session's start (23ab26c) ``--repeat 7 --warm-cache --floor``: fast path
+106.9 ms (median 108.5), dgemm 66.8 GFLOP/s, simulation 87.5 ms (floor 27.2 ms for the exact
+work), fit 18.1 ms. Two changes, results bit-identical (V, coefficients, envelope and critical c on
+seeds 0-2: 34.94, 35.58, 50.63): (1) the time block is measured once per process
+(``batch.time_block``: the fastest of ``TIME_BLOCKS`` = 16, 64, 256; ~6 ms): here 16 -> 256,
+simulation 83.5 -> 67.8 ms (the FIR products 56 -> 41 ms, the recursion 35 -> 29 ms; 512-2048 no
+faster); (2) a family's members solved in lockstep (``_kernels._forward_members``,
+``_backward_members``): the triangular solves are chains of divisions, one member after another
+left the core waiting; fit 18.3 -> 12-13 ms (the refinement alone cost 13.5 ms of it). Interleaved
+``--repeat 9 --warm-cache``: 108.1 / 108.8 ms (23ab26c), 93.5 / 96.2 (block), 84.6 / 82.3 (both).
+Tried without gain here, bit-identical: the recursion split at n_a = 4 (a 4-tap kernel on sliced
+rows: 44.6 vs 33.3 ms), groups split by n_a or n_be class (smaller products and recursions cost more
+than the 24 % / 15 % padding saved: 79-96 vs 72 ms), column-oriented forward substitution, the
+refinement's dot products four at a time.
 """
 
 from __future__ import annotations

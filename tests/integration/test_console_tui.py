@@ -6,11 +6,11 @@ import asyncio
 import json
 import os
 import sys
-import time
 from pathlib import Path
 
 import pytest
 from conftest import PLANS, ROOT, free_port
+from support import wait_until
 
 from hoexp.console.controller import ConsoleController
 from hoexp.console.tui import ConsoleApp
@@ -63,7 +63,20 @@ def test_a_session_through_the_ui_in_every_state(tmp_path):
     assert "session&#160;complete" in svg and "[red]" not in svg
 
 
+def _catches_sigterm(pid: int) -> bool:
+    """Whether process `pid` has a SIGTERM handler installed (bit 15 of SigCgt in /proc/PID/status)."""
+    try:
+        status = Path(f"/proc/{pid}/status").read_text()
+    except OSError:
+        return False
+    caught = next(line.split()[1] for line in status.splitlines() if line.startswith("SigCgt:"))
+    return bool(int(caught, 16) >> (15 - 1) & 1)
+
+
 def test_an_abort_while_the_loop_process_starts_is_an_abort(tmp_path):
+    """Two aborts of a starting run: one at once (the interpreter is still starting: SIGTERM's default
+    action kills it), one as soon as the loop process has its SIGTERM handler (the real-time clock keeps
+    the run going for 22 s, so the abort cannot come after its end on a fast machine)."""
     plan_path = PLANS / "smoke.yaml"
     ctl = ConsoleController(
         plan_path,
@@ -71,17 +84,18 @@ def test_an_abort_while_the_loop_process_starts_is_an_abort(tmp_path):
         "1",
         tmp_path,
         endpoint=f"tcp/127.0.0.1:{free_port()}",
-        loop_args=["--clock", "fast", "--platform", "model", "--pilot", "model"],
+        loop_args=["--clock", "realtime", "--platform", "model", "--pilot", "model"],
     )
     try:
         _, nxt = ctl.progress()
-        for delay_s in (0.05, 1.0):
+        for when in ("at once", "with its handler"):
             ctl.start_run(nxt)
             assert ctl.run_text().startswith("starting C0 training-01")
-            time.sleep(delay_s)
-            assert ctl.abort(f"test at {delay_s} s")
+            if when == "with its handler":
+                wait_until(lambda: _catches_sigterm(ctl.loop_proc.pid), 60, "the loop process's SIGTERM handler")
+            assert ctl.abort(f"test {when}")
             res = ctl.wait_run()
-            assert res["status"] == "aborted" and f"test at {delay_s} s" in res["reason"], res
+            assert res["status"] == "aborted" and f"test {when}" in res["reason"], res
             assert ctl.run_text().startswith("idle | last C0 training-01") and "[aborted]" in ctl.run_text()
         assert not ctl.abort("nothing runs")
     finally:
