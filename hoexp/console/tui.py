@@ -360,9 +360,11 @@ def run_tui(plan_path, plan, subject, recordings, endpoint, station, loop_args) 
 
     Whatever ends the app (a crash included), a run still going is stopped and the controller closed."""
     app = ConsoleApp(plan_path, plan, subject, recordings, endpoint, station, loop_args)
+    app.returned = threading.Event()  # this process ends itself if closing leaves the app stuck
     try:
         app.run()
     finally:
+        app.returned.set()
         if not app.closing:  # not closed through close_console: a crash, or the app ended otherwise
             app.stopped_run = stop_for_close(app.ctl)
         if app.ctl is not None:

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import os
 import threading
-import time
 
 from rich.markup import escape
 
@@ -27,6 +26,10 @@ class StopKeys:
     stopped_run = False
     """True once closing the console stopped a run (the exit status is then 130)."""
     closing = False
+    returned: threading.Event | None = None
+    """Set by the process's :func:`~hoexp.console.tui.run_tui` when ``App.run`` has returned; with it,
+    closing ends the process itself if the app has not returned EXIT_GRACE_S after closing (None: an
+    app inside another program, e.g. a test's, which is never ended that way)."""
 
     def action_abort(self) -> None:
         """Stop the run now (motion first), then ask why."""
@@ -81,14 +84,13 @@ class StopKeys:
                 self.ctl.close()
             code = 130 if self.stopped_run else 0
             # Asking the app to exit may never return: after SIGHUP (the terminal closed) Textual's
-            # main loop can block writing to the dead terminal. Everything that matters is done
-            # (the run stopped, the processes stopped, the lock released), so a console still here
-            # EXIT_GRACE_S later ends the process itself, with the same status.
+            # main loop can block writing to the dead terminal (its output thread dies on the closed
+            # terminal and the queue to it fills), also while the app shuts down, after it stopped
+            # "running". Everything that matters is done (the run stopped, the processes stopped, the
+            # lock released), so a console whose App.run has not returned EXIT_GRACE_S later ends the
+            # process itself, with the same status.
             threading.Thread(target=self._exit_app, args=(code,), name="console-exit", daemon=True).start()
-            deadline = time.monotonic() + EXIT_GRACE_S
-            while self.is_running and time.monotonic() < deadline:
-                time.sleep(0.1)
-            if self.is_running:  # stuck (a process of its own: a test's app ends normally and is not running)
+            if self.returned is not None and not self.returned.wait(EXIT_GRACE_S):
                 os._exit(code)
 
         threading.Thread(target=close, name="console-close", daemon=True).start()
