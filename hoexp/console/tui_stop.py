@@ -84,8 +84,8 @@ class StopKeys:
                 self.ctl.close()
             code = 130 if self.stopped_run else 0
             # Asking the app to exit may never return: after SIGHUP (the terminal closed) Textual's
-            # main loop can block writing to the dead terminal (its output thread dies on the closed
-            # terminal and the queue to it fills), also while the app shuts down, after it stopped
+            # main loop can block writing to the dead terminal (seen with py-spy: waiting to put to its
+            # output queue, full, that nothing drains), also while the app shuts down, after it stopped
             # "running". Everything that matters is done (the run stopped, the processes stopped, the
             # lock released), so a console whose App.run has not returned EXIT_GRACE_S later ends the
             # process itself, with the same status.
