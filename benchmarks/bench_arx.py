@@ -99,7 +99,8 @@ seeds 0-2: 34.94, 35.58, 50.63): (1) the time block is measured once per process
 simulation 83.5 -> 67.8 ms (the FIR products 56 -> 41 ms, the recursion 35 -> 29 ms; 512-2048 no
 faster); (2) a family's members solved in lockstep (``_kernels._forward_members``,
 ``_backward_members``): the triangular solves are chains of divisions, one member after another
-left the core waiting; fit 18.3 -> 12-13 ms (the refinement alone cost 13.5 ms of it). Interleaved
+left the core waiting; ``fit_grid`` 18.0-19.9 -> 13.0-15.8 ms interleaved (with and without the
+refinement, in one measurement before: 22.1-22.4 and 8.5-9.0 ms). Interleaved
 ``--repeat 9 --warm-cache``: 108.1 / 108.8 ms (23ab26c), 93.5 / 96.2 (block), 84.6 / 82.3 (both).
 Tried without gain here, bit-identical: the recursion split at n_a = 4 (a 4-tap kernel on sliced
 rows: 44.6 vs 33.3 ms), groups split by n_a or n_be class (smaller products and recursions cost more

@@ -34,19 +34,10 @@ def _cholesky_upto(G, cols, P, L):
 
 
 @njit(cache=True)
-def _forward(L, b, p, out):
-    for i in range(p):
-        s = b[i]
-        for k in range(i):
-            s -= L[i, k] * out[k]
-        out[i] = s / L[i, i]
-
-
-@njit(cache=True)
 def _forward_members(L, B, ps, n, out):
     """Forward substitution ``L out[t] = B[t]`` (leading ``ps[t]`` rows) for members ``0..n-1`` in
-    lockstep: per member the operations and their order of :func:`_forward`, interleaved so that
-    one member's divisions overlap another's."""
+    lockstep: per member the operations and their order of solving it alone (row by row, ``k``
+    ascending), interleaved so that one member's divisions overlap another's."""
     pm = 0
     for t in range(n):
         pm = max(pm, ps[t])
@@ -119,8 +110,9 @@ def fit_families(G, R, cols, p0, na_values, fit_index, n_refine, a_out, be_out, 
     ycol = R.shape[0] - 1
     RT = np.ascontiguousarray(R.T)
     L = np.zeros((p_max, p_max))
-    z = np.empty(p_max)
-    g = np.empty(p_max)
+    z = np.empty((1, p_max))  # the family's forward substitution: one member of size `good`
+    g = np.empty((1, p_max))
+    size = np.empty(1, dtype=np.int64)
     Z = np.empty((n_na, p_max))
     TH = np.empty((n_na, p_max))
     DL = np.empty((n_na, p_max))
@@ -133,8 +125,9 @@ def fit_families(G, R, cols, p0, na_values, fit_index, n_refine, a_out, be_out, 
         P = p0[f] + na_values[n_na - 1]
         good = _cholesky_upto(G, c, P, L)
         for i in range(P):
-            g[i] = G[c[i], ycol]
-        _forward(L, g, good, z)
+            g[0, i] = G[c[i], ycol]
+        size[0] = good
+        _forward_members(L, g, size, 1, z)
         n = 0  # members with a positive definite normal matrix, in n_a order
         for t in range(n_na):
             p = p0[f] + na_values[t]
@@ -147,7 +140,7 @@ def fit_families(G, R, cols, p0, na_values, fit_index, n_refine, a_out, be_out, 
             ps[n] = p
             rows[n] = row
             for i in range(p):
-                Z[n, i] = z[i]
+                Z[n, i] = z[0, i]
             n += 1
         _backward_members(L, Z, ps, n, TH)
         for _ in range(n_refine):

@@ -234,6 +234,13 @@ def _sim_groups(n_a, n_bx, n_ke, n_kx):
     return sim_order, starts, n_ke[head], n_kx[head], has_x[head]
 
 
+def _qr_factor(u, e, x, layout: RegressorLayout, k0: int, k1: int) -> np.ndarray:
+    """``R`` of the QR of ``[Phi | u]`` on the fit rows ``k0 .. k1-1``: upper triangular, one row and
+    column per regressor and the regressand last."""
+    phi = regressors(u, e, x, layout)
+    return np.linalg.qr(np.column_stack([phi[k0:k1], u[k0:k1]]), mode="r")
+
+
 def fit_grid(u, e, x, grid: ArxGrid, table: np.ndarray, *, n_refine: int = 1) -> GridFit:
     """Least-squares fit of every distinct model of ``grid`` on the first half of the window.
 
@@ -262,8 +269,7 @@ def fit_grid(u, e, x, grid: ArxGrid, table: np.ndarray, *, n_refine: int = 1) ->
         )
     if len(table) != grid.size:
         raise ValueError(f"table has {len(table)} rows, the grid {grid.size}: give model_table(grid)")
-    phi = regressors(u, e, x, layout)
-    R = np.linalg.qr(np.column_stack([phi[k0:k1], u[k0:k1]]), mode="r")
+    R = _qr_factor(u, e, x, layout, k0, k1)
     G = R.T @ R
 
     plan = _plan(grid)

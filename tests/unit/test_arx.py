@@ -159,13 +159,11 @@ def test_family_members_solved_together_are_the_bits_of_each_solved_alone():
     """fit_families solves a family's members (models differing in n_a) in lockstep; each member
     must be exactly what a family of that member alone gives (same operations, same order)."""
     from hoexp.analysis import _kernels
-    from hoexp.analysis.batch import RegressorLayout, _plan, fit_grid, regressors
+    from hoexp.analysis.batch import RegressorLayout, _plan, _qr_factor, fit_grid
 
     u, e, x = miso_arx(np.random.default_rng(11), noise=0.05)
     fit = fit_grid(u, e, x, SMALL, model_table(SMALL))
-    k0, k1 = SMALL.max_lag, u.shape[0] // 2
-    phi = regressors(u, e, x, RegressorLayout.of(SMALL))
-    R = np.linalg.qr(np.column_stack([phi[k0:k1], u[k0:k1]]), mode="r")
+    R = _qr_factor(u, e, x, RegressorLayout.of(SMALL), SMALL.max_lag, u.shape[0] // 2)
     plan = _plan(SMALL)
     p0 = plan.fam_be + plan.fam_bx
     for t in range(len(plan.na_values)):  # one n_a at a time: families of one member
